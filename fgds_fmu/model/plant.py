@@ -1,0 +1,255 @@
+"""The "true" PSM plant, joints 1-3: what the arm really does, as opposed to what the
+controller's nominal model believes.
+
+    H(q)·q̈ + V(q, q̇) + G(q) + τ_k(q) + τ_stop(q, q̇) + τ_f(q̇) + Jᵀ(q)·F_e + F̃(t) = sat(τ)
+
+* H, V, G: rigid body with the WPI-derived parameters (:data:`.parameters.TRUE_INERTIA`),
+  all masses × ``mass_scale``, the counterweight also × ``counterweight_scale``;
+* τ_k = K·q + O: pitch/yaw springs and offsets (Fontanelli 2017), × ``spring_scale``;
+* τ_stop: mechanical end stops (unilateral spring + contact damper), ``hard_stops``;
+* τ_f: friction (WPI 2019 Coulomb·tanh + viscous, plus the insertion cable's Stribeck
+  and viscous terms), × ``friction_scale`` and per-term factors;
+* F_e: interaction force at the tool tip (N, RCM frame), F̃(t): external disturbance,
+  × ``disturbance_amplitude``;
+* sat(τ): actuator effort limits ftmax (PSM.json), on unless ``effort_limits=False``.
+
+This module is the reference the C plant FMU is checked against, so it is deliberately
+plain: :meth:`PSMPlant.acceleration` is q̈ = f(q, q̇, τ, t), and :meth:`PSMPlant.step` a
+fixed-step RK4 with ``substeps`` sub-steps and τ held over the step (zero-order hold).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import pinocchio as pin
+
+from .kinematics import EFFORT_MAX, Q_MAX, Q_MIN, TOOL_OFFSET_DEFAULT, tip_jacobian_fast
+from .parameters import (
+    GRAVITY,
+    TRUE_INERTIA,
+    DisturbanceParams,
+    FrictionParams,
+    HardStopParams,
+    InertialParams,
+    SpringParams,
+)
+from .rigid_body import RigidBodyModel
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Every term of the plant, each scalable or switchable by a named parameter."""
+
+    inertia: InertialParams = TRUE_INERTIA
+    mass_scale: float = 1.0
+    counterweight_scale: float = 1.0
+    friction: FrictionParams = field(default_factory=FrictionParams)
+    friction_scale: float = 1.0  # all friction terms
+    coulomb_scale: float = 1.0  # Coulomb terms, all joints
+    viscous_scale: float = 1.0  # viscous terms, all joints
+    cable_friction_scale: float = 1.0  # insertion cable Stribeck + cable viscous
+    springs: SpringParams = field(default_factory=SpringParams)
+    spring_scale: float = 1.0
+    hard_stops: bool = True
+    stops: HardStopParams = field(default_factory=HardStopParams)
+    disturbance: DisturbanceParams = field(default_factory=DisturbanceParams)
+    disturbance_amplitude: float = 0.0  # × DisturbanceParams.amplitude; 0 = off
+    disturbance_frequency_scale: float = 1.0
+    effort_limits: bool = True
+    effort_max: tuple[float, float, float] = tuple(EFFORT_MAX)
+    gravity: float = GRAVITY
+    tool_offset: float = TOOL_OFFSET_DEFAULT
+    substeps: int = 4
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ValueError(f"plant parameter {f.name} must be finite, got {v!r}")
+        nonneg = ("friction_scale", "coulomb_scale", "viscous_scale", "cable_friction_scale",
+                  "spring_scale", "disturbance_amplitude", "disturbance_frequency_scale",
+                  "counterweight_scale", "gravity")
+        for name in nonneg:
+            if getattr(self, name) < 0:
+                raise ValueError(f"plant parameter {name} must be >= 0, got {getattr(self, name)!r}")
+        if self.mass_scale <= 0:
+            raise ValueError(f"plant parameter mass_scale must be > 0, got {self.mass_scale!r}")
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1000):
+            raise ValueError(f"plant parameter substeps must be an integer in 1..1000, got {self.substeps!r}")
+        if any(not (math.isfinite(e) and e > 0) for e in self.effort_max):
+            raise ValueError(f"plant parameter effort_max must be finite and > 0, got {self.effort_max!r}")
+
+
+def _finite3(x, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must have 3 elements (joints 1-3), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    return a
+
+
+class PSMPlant:
+    """The true plant. Stateless apart from its parameters: state (q, q̇) is passed in."""
+
+    def __init__(self, params: PlantParams | None = None):
+        self.params = p = params or PlantParams()
+        self.rigid_body = RigidBodyModel(p.inertia.scaled(p.mass_scale, p.counterweight_scale), p.gravity)
+        fr = p.friction
+        s = p.friction_scale
+        self._fc = np.array(fr.coulomb) * (s * p.coulomb_scale)
+        self._fv = np.array(fr.viscous) * (s * p.viscous_scale)
+        self._vs = np.array(fr.v_smooth)
+        self._stribeck = fr.stribeck_force * s * p.cable_friction_scale
+        self._cable_fv = fr.cable_viscous * s * p.cable_friction_scale
+        self._vst = fr.stribeck_velocity
+        self._k = np.array(p.springs.stiffness) * p.spring_scale
+        self._o = np.array(p.springs.offset) * p.spring_scale
+        self._stop_lo = Q_MIN - np.array(p.stops.margin)
+        self._stop_hi = Q_MAX + np.array(p.stops.margin)
+        self._stop_k = np.array(p.stops.stiffness)
+        self._stop_d = np.array(p.stops.damping)
+        d = p.disturbance
+        self._dist_a = np.array(d.amplitude) * p.disturbance_amplitude
+        self._dist_w = 2 * math.pi * np.array(d.frequency) * p.disturbance_frequency_scale
+        self._dist_phi = np.array(d.phase)
+        self._effort_max = np.array(p.effort_max)
+        # Python-float copies for the scalar hot path (_acc).
+        for name in ("fc", "fv", "vs", "k", "o", "stop_lo", "stop_hi", "stop_k", "stop_d",
+                     "dist_a", "dist_w", "dist_phi"):
+            setattr(self, f"_{name}_l", getattr(self, f"_{name}").tolist())
+
+    # -- individual terms (N·m / N) -------------------------------------------------------
+    def saturate(self, tau) -> np.ndarray:
+        """Actuator output: τ clipped to ±effort_max (a physical limit of the amplifiers)."""
+        if not self.params.effort_limits:
+            return np.asarray(tau, dtype=float)
+        return np.clip(tau, -self._effort_max, self._effort_max)
+
+    def friction(self, qd) -> np.ndarray:
+        """τ_f(q̇): dissipative, τ_f·q̇ ≥ 0 for every joint."""
+        sgn = np.tanh(qd / self._vs)
+        tau = self._fc * sgn + self._fv * qd
+        v3 = qd[2]
+        tau[2] += self._stribeck * math.exp(-(v3 / self._vst) ** 2) * sgn[2] + self._cable_fv * v3
+        return tau
+
+    def spring(self, q) -> np.ndarray:
+        """τ_k(q) = K·q + O, the gradient of ½·K·q² + O·q."""
+        return self._k * q + self._o
+
+    def stop(self, q, qd) -> np.ndarray:
+        """End-stop effort: spring on the penetration, damper only while penetrating."""
+        if not self.params.hard_stops:
+            return np.zeros(3)
+        pen = np.minimum(q - self._stop_lo, 0.0) + np.maximum(q - self._stop_hi, 0.0)
+        return self._stop_k * pen + self._stop_d * qd * (pen != 0.0)
+
+    def disturbance(self, t: float) -> np.ndarray:
+        """F̃(t) of eq. (1)."""
+        return self._dist_a * np.sin(self._dist_w * t + self._dist_phi)
+
+    # -- dynamics -----------------------------------------------------------------------
+    def acceleration(self, q, qd, tau_applied, t: float = 0.0, f_e=None) -> np.ndarray:
+        """q̈ = f(q, q̇, τ, t): τ is the effort the actuators deliver (already saturated)."""
+        tau = list(map(float, tau_applied))
+        if f_e is not None:
+            tau = (np.asarray(tau) - tip_jacobian_fast(q, self.params.tool_offset).T @ f_e).tolist()
+        return np.array(self._acc(list(map(float, q)), list(map(float, qd)), tau, float(t)))
+
+    def _acc(self, q: list, qd: list, tau: list, t: float) -> list:
+        """Scalar core of :meth:`acceleration` (the hot path of every simulation): the same
+        terms as the vector methods above, on Python floats, which is ~4× faster than numpy
+        at n = 3. Equivalence is checked in the tests."""
+        p = self.params
+        rb = self.rigid_body
+        qf, vf, _ = rb._lift(q, qd)
+        m = pin.crba(rb.model, rb.data, qf).tolist()  # upper triangle is valid
+        n = pin.nonLinearEffects(rb.model, rb.data, qf, vf).tolist()
+        # H = Sᵀ·M·S with S mapping q3 to (+q3, −q3) on the two sliders.
+        h00, h01, h11 = m[0][0], m[0][1], m[1][1]
+        h02, h12 = m[0][2] - m[0][3], m[1][2] - m[1][3]
+        h22 = m[2][2] - 2.0 * m[2][3] + m[3][3]
+        fc, fv, vs, k, o = self._fc_l, self._fv_l, self._vs_l, self._k_l, self._o_l
+        rhs = [0.0, 0.0, 0.0]
+        for i in range(3):
+            v = qd[i]
+            sgn = math.tanh(v / vs[i])
+            f = fc[i] * sgn + fv[i] * v
+            if i == 2:
+                f += self._stribeck * math.exp(-(v / self._vst) ** 2) * sgn + self._cable_fv * v
+                nl = n[2] - n[3]
+            else:
+                nl = n[i]
+            r = tau[i] - nl - k[i] * q[i] - o[i] - f
+            if p.hard_stops:
+                lo, hi = self._stop_lo_l[i], self._stop_hi_l[i]
+                pen = q[i] - lo if q[i] < lo else (q[i] - hi if q[i] > hi else 0.0)
+                if pen != 0.0:
+                    r -= self._stop_k_l[i] * pen + self._stop_d_l[i] * v
+            rhs[i] = r
+        if p.disturbance_amplitude:
+            for i in range(3):
+                rhs[i] -= self._dist_a_l[i] * math.sin(self._dist_w_l[i] * t + self._dist_phi_l[i])
+        # Unrolled Cholesky solve of H·q̈ = rhs (H is 3x3 SPD).
+        l00 = math.sqrt(h00)
+        l10, l20 = h01 / l00, h02 / l00
+        l11 = math.sqrt(h11 - l10 * l10)
+        l21 = (h12 - l20 * l10) / l11
+        l22 = math.sqrt(h22 - l20 * l20 - l21 * l21)
+        y0 = rhs[0] / l00
+        y1 = (rhs[1] - l10 * y0) / l11
+        y2 = (rhs[2] - l20 * y0 - l21 * y1) / l22
+        a2 = y2 / l22
+        a1 = (y1 - l21 * a2) / l11
+        a0 = (y0 - l10 * a1 - l20 * a2) / l00
+        return [a0, a1, a2]
+
+    def step(self, q, qd, tau, t: float, dt: float, f_e=None):
+        """Advance (q, q̇) from t to t + dt under the commanded effort τ held constant.
+
+        Returns (q, q̇, τ_applied) as arrays. RK4 with ``substeps`` equal sub-steps.
+        Raises ValueError for a non-finite state, effort or F_e, or a non-positive step.
+        """
+        q = _finite3(q, "q")
+        qd = _finite3(qd, "qd")
+        tau_applied = self.saturate(_finite3(tau, "tau"))
+        if not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"step size must be finite and > 0, got {dt!r}")
+        u = tau_applied
+        if f_e is not None:
+            # Jᵀ·F_e is held with τ over the step (the contact force is a sampled input).
+            u = tau_applied - tip_jacobian_fast(q, self.params.tool_offset).T @ _finite3(f_e, "F_e")
+        x, v, u = q.tolist(), qd.tolist(), u.tolist()
+        n = self.params.substeps
+        h = dt / n
+        acc = self._acc
+        for i in range(n):
+            ti = t + i * h
+            a1 = acc(x, v, u, ti)
+            x2 = [x[j] + 0.5 * h * v[j] for j in range(3)]
+            v2 = [v[j] + 0.5 * h * a1[j] for j in range(3)]
+            a2 = acc(x2, v2, u, ti + 0.5 * h)
+            x3 = [x[j] + 0.5 * h * v2[j] for j in range(3)]
+            v3 = [v[j] + 0.5 * h * a2[j] for j in range(3)]
+            a3 = acc(x3, v3, u, ti + 0.5 * h)
+            x4 = [x[j] + h * v3[j] for j in range(3)]
+            v4 = [v[j] + h * a3[j] for j in range(3)]
+            a4 = acc(x4, v4, u, ti + h)
+            x = [x[j] + (h / 6.0) * (v[j] + 2 * v2[j] + 2 * v3[j] + v4[j]) for j in range(3)]
+            v = [v[j] + (h / 6.0) * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]) for j in range(3)]
+        return np.array(x), np.array(v), tau_applied
+
+    # -- energy -------------------------------------------------------------------------
+    def energy(self, q, qd) -> float:
+        """Mechanical energy E_mech (J): kinetic + gravity + springs + end-stop springs."""
+        q = np.asarray(q, dtype=float)
+        rb = self.rigid_body
+        e = rb.kinetic_energy(q, qd) + rb.potential_energy(q)
+        e += float(np.sum(0.5 * self._k * q * q + self._o * q))
+        if self.params.hard_stops:
+            pen = np.minimum(q - self._stop_lo, 0.0) + np.maximum(q - self._stop_hi, 0.0)
+            e += float(np.sum(0.5 * self._stop_k * pen * pen))
+        return e
