@@ -124,15 +124,16 @@ class FrictionParams:
     with exp(−(q̇/``stribeck_velocity``)²) and a cable viscous term: the paper's "large and
     uncertain" prismatic-joint friction, which neither identification resolves (Fontanelli
     found Fs3 = 0.596 N and Fv3 = 2.69 N·s/m, WPI 0.448 N and 1.20 N·s/m — the difference is
-    the uncertainty we model). Engineering estimate: breakaway 0.6 N above Coulomb at
-    0.01 m/s, 1.5 N·s/m cable viscous.
+    the uncertainty we model). Engineering estimate: breakaway excess 0.6 N decaying over
+    0.04 m/s (so friction falls with speed between ~0.03 and ~0.1 m/s, a Stribeck curve),
+    1.5 N·s/m cable viscous.
     """
 
     coulomb: tuple[float, float, float] = (0.050003, 0.066820, 0.447595)
     viscous: tuple[float, float, float] = (0.090533, 0.218062, 1.203565)
     v_smooth: tuple[float, float, float] = (0.02, 0.02, 0.02)
     stribeck_force: float = 0.6
-    stribeck_velocity: float = 0.01
+    stribeck_velocity: float = 0.04
     cable_viscous: float = 1.5
 
 
