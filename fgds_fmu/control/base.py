@@ -72,18 +72,26 @@ class Controller(ABC):
     def _check_inputs(self, q, qd, q_ref, qd_ref, qdd_ref, f_e):
         """Validate every input before touching any state (bad input loses nothing).
 
-        Fast path: one (5, 3) array and one finiteness test on its sum (NaN and ±inf
-        propagate through a sum); only when that fails are the inputs checked one by one,
-        to name the culprit (a finite sum that overflows is accepted there)."""
+        Returns [q, q̇, q_ref, q̇_ref, q̈_ref] as five lists of 3 Python floats (what the
+        laws compute with: at n = 3 float arithmetic is cheaper than numpy's per-call
+        overhead) and F_e as an array, or None when absent or zero.
+
+        Fast path: one (5, 3) array and one finiteness test on the sum of its values
+        (NaN and ±inf propagate through a sum); only when that fails are the inputs
+        checked one by one, to name the culprit (a finite sum that overflows is accepted
+        there)."""
         inputs = (q, qd, q_ref, qd_ref, qdd_ref)
         try:
             x = np.array(inputs, dtype=float)
-            ok = x.shape == (5, N_JOINTS) and math.isfinite(x.sum())
+            ok = x.shape == (5, N_JOINTS)
         except (TypeError, ValueError):
             ok = False
+        if ok:
+            rows = x.tolist()
+            ok = math.isfinite(sum(rows[0]) + sum(rows[1]) + sum(rows[2]) + sum(rows[3]) + sum(rows[4]))
         if not ok:
-            x = np.array([as_joint_vector(v, n) for v, n in zip(inputs, self._INPUT_NAMES)])
+            rows = [as_joint_vector(v, n).tolist() for v, n in zip(inputs, self._INPUT_NAMES)]
         fe = None if f_e is None else as_joint_vector(f_e, "F_e")
         if fe is not None and not fe.any():
             fe = None
-        return x[0], x[1], x[2], x[3], x[4], fe
+        return rows, fe

@@ -42,12 +42,9 @@ class ComputedTorqueController(Controller):
         self._last_tau = [0.0, 0.0, 0.0]
 
     def step(self, q, qd, q_ref, qd_ref, qdd_ref, f_e=None) -> np.ndarray:
-        q, qd, q_ref, qd_ref, qdd_ref, f_e = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
-        ql, vl = q.tolist(), qd.tolist()
-        e = (q_ref - q).tolist()
-        de = (qd_ref - qd).tolist()
-        a = qdd_ref.tolist()
-        accel = [a[j] + self._kd[j] * de[j] + self._kp[j] * e[j] for j in range(3)]
+        (ql, vl, qr, vr, a), f_e = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
+        kp, kd = self._kp, self._kd
+        accel = [a[j] + kd[j] * (vr[j] - vl[j]) + kp[j] * (qr[j] - ql[j]) for j in range(3)]
         tau = self.model.inverse_dynamics(ql, vl, accel)
         if f_e is not None:
             tau = tau + tip_jacobian_fast(ql, self.tool_offset).T @ f_e

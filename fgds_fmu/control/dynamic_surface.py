@@ -133,25 +133,29 @@ class FGDSController(Controller):
                       "x2f": [0.0] * 3, "tau": [0.0] * 3}
 
     def step(self, q, qd, q_ref, qd_ref, qdd_ref, f_e=None) -> np.ndarray:
-        q, qd, q_ref, qd_ref, _, f_e = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
-        ql, vl, qrl, vrl = q.tolist(), qd.tolist(), q_ref.tolist(), qd_ref.tolist()
-        s1 = [ql[j] - qrl[j] for j in range(3)]  # (8)
-        ds1 = [vl[j] - vrl[j] for j in range(3)]  # (9)
+        (ql, vl, qrl, vrl, _), f_e = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
+        s1 = [ql[0] - qrl[0], ql[1] - qrl[1], ql[2] - qrl[2]]  # (8)
+        ds1 = [vl[0] - vrl[0], vl[1] - vrl[1], vl[2] - vrl[2]]  # (9)
         k1 = self.fuzzy.gains(s1, ds1)  # Table I
-        k2 = [self._eps * k for k in k1]
-        xbar2 = [-k1[j] * s1[j] + vrl[j] for j in range(3)]  # (10)
-        x2f = xbar2 if not self._initialised else self._x2f  # (11): x2f(0) = x̄2(0)
-        s2 = [vl[j] - x2f[j] for j in range(3)]  # (12)
-        inv_tau2 = self._inv_tau2
-        accel = [-k2[j] * s2[j] + (xbar2[j] - x2f[j]) * inv_tau2 for j in range(3)]
+        x2f = self._x2f if self._initialised else None
+        eps, inv_tau2, decay = self._eps, self._inv_tau2, self._decay
+        k2, s2, accel, x2f_used, x2f_next = [], [], [], [], []
+        for j in range(3):
+            xbar2 = -k1[j] * s1[j] + vrl[j]  # (10)
+            xf = xbar2 if x2f is None else x2f[j]  # (11): x2f(0) = x̄2(0)
+            s2j = vl[j] - xf  # (12)
+            k2j = eps * k1[j]
+            k2.append(k2j)
+            s2.append(s2j)
+            accel.append(-k2j * s2j + (xbar2 - xf) * inv_tau2)  # bracket of (15)
+            x2f_used.append(xf)
+            x2f_next.append(xbar2 + (xf - xbar2) * decay)  # exact ZOH update of (11)
         tau = self.model.inverse_dynamics(ql, vl, accel)  # G + V + H·(...) of (15)
         if f_e is not None:
             tau = tau + tip_jacobian_fast(ql, self.tool_offset).T @ f_e
-        # Exact ZOH update of the filter (11) to the next sample.
-        d = self._decay
-        self._x2f = [xbar2[j] + (x2f[j] - xbar2[j]) * d for j in range(3)]
+        self._x2f = x2f_next
         self._initialised = True
-        self._last = {"K1": k1, "K2": k2, "S1": s1, "S2": s2, "x2f": list(x2f), "tau": tau.tolist()}
+        self._last = {"K1": k1, "K2": k2, "S1": s1, "S2": s2, "x2f": x2f_used, "tau": tau.tolist()}
         return tau
 
     # -- Theorem 1 margins --------------------------------------------------------------

@@ -61,7 +61,8 @@ class PIDController(Controller):
         self.enabled = True
 
     def step(self, q, qd, q_ref, qd_ref, qdd_ref, f_e=None) -> np.ndarray:
-        q, qd, q_ref, qd_ref, _, _ = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
+        rows, _ = self._check_inputs(q, qd, q_ref, qd_ref, qdd_ref, f_e)
+        q, qd, q_ref, qd_ref = (np.array(r) for r in rows[:4])
         e = q_ref - q
         self._tracking_error = e
         if self.enabled and (np.abs(e) > self._tol).any():
