@@ -1,0 +1,292 @@
+"""A fixed-step FMI 2.0 co-simulation master on fmpy's FMU2Slave API.
+
+Stepping order (Gauss-Seidel, derived from the FMUs themselves): a connection from a
+component whose outputs depend on its inputs (direct feedthrough, or undeclared, as
+pythonfmu FMUs are) forces that component to step *before* the consumer; a connection
+from a component without feedthrough (a plant, a trajectory generator: their outputs are
+their state at t) forces the consumer to step *before* it, so the consumer reads the
+value at t and not at t + h. For trajectory → controller ↔ plant this gives controller,
+plant, trajectory: the controller FMU's "outputs hold the effort over [t, t + h]"
+semantics with no added delay, the same timing as :func:`fgds_fmu.sim.simulate`.
+
+Time is t_k = t0 + k·h (never accumulated). Values move through preallocated arrays and
+fmpy's raw ctypes calls, so the master adds a few µs per FMU and step.
+
+Row k of the result holds, for each recorded variable, its value on [t_k, t_k + h): a
+non-feedthrough component's output before its step, a feedthrough component's after.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.logging import addLoggerProxy
+
+from ..sim import SimResult
+
+FMI2_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class CoSimError(RuntimeError):
+    """A co-simulation that cannot go on: bad set-up, or an FMU answered an error."""
+
+
+@dataclass
+class _Component:
+    name: str
+    path: Path
+    parameters: dict
+    md: object = None
+    slave: FMU2Slave | None = None
+    unzipdir: str | None = None
+    variables: dict = field(default_factory=dict)  # name → ScalarVariable
+    feedthrough: bool = True
+    log: list = field(default_factory=list)
+    # filled by _plan(): value references and slots in the value buffer
+    in_vrs: object = None
+    in_src: object = None
+    out_vrs: object = None
+    out_slots: object = None
+    out_buf: object = None
+
+
+def _unit_of(var) -> str:
+    return getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None) else "") or ""
+
+
+class CoSimulation:
+    """Load FMUs, connect them by variable name, step them at a fixed step, record outputs.
+
+    >>> sim = CoSimulation()
+    >>> sim.add_fmu("plant", "fmus/PSMPlant.fmu", {"mass_scale": 1.2})
+    >>> sim.connect("controller.tau[1]", "plant.tau[1]")
+    """
+
+    def __init__(self):
+        self.components: dict[str, _Component] = {}
+        self.connections: list[tuple[str, str, str, str]] = []
+        self.recorded: list[tuple[str, str]] = []
+        self._callbacks = []  # keep ctypes callbacks alive
+
+    # -- set-up -------------------------------------------------------------------------
+    def add_fmu(self, name: str, path, parameters: dict | None = None) -> None:
+        """Add an FMU as component ``name`` with start values for its parameters/inputs."""
+        if name in self.components:
+            raise CoSimError(f"component {name!r} added twice")
+        path = Path(path)
+        if not path.is_file():
+            raise CoSimError(f"component {name!r}: no FMU at {path}")
+        md = read_model_description(str(path), validate=False)
+        if md.coSimulation is None:
+            raise CoSimError(f"component {name!r}: {path} is not a co-simulation FMU")
+        comp = _Component(name, path, dict(parameters or {}), md=md)
+        comp.variables = {v.name: v for v in md.modelVariables}
+        outputs = [u for u in md.outputs]
+        # Feedthrough unless every output declares it depends on no input.
+        comp.feedthrough = not outputs or any(u.dependencies is None or any(
+            d.causality == "input" for d in u.dependencies) for u in outputs)
+        for pname in comp.parameters:
+            v = comp.variables.get(pname)
+            if v is None or v.causality not in ("parameter", "input"):
+                raise CoSimError(f"component {name!r}: {pname!r} is not a parameter or input of {path.name}")
+        self.components[name] = comp
+
+    def _var(self, ref: str, causality: tuple[str, ...]):
+        comp_name, _, var_name = ref.partition(".")
+        comp = self.components.get(comp_name)
+        if comp is None:
+            raise CoSimError(f"{ref!r}: no component {comp_name!r}")
+        var = comp.variables.get(var_name)
+        if var is None:
+            raise CoSimError(f"{ref!r}: {comp.path.name} has no variable {var_name!r}")
+        if var.causality not in causality:
+            raise CoSimError(f"{ref!r} is a {var.causality}, expected {' or '.join(causality)}")
+        if var.type != "Real":
+            raise CoSimError(f"{ref!r}: only Real variables can be connected or recorded (it is {var.type})")
+        return comp_name, var_name
+
+    def connect(self, src: str, dst: str) -> None:
+        """Connect output ``comp.var`` to input ``comp.var`` (Real)."""
+        s = self._var(src, ("output",))
+        d = self._var(dst, ("input",))
+        if any((c[2], c[3]) == d for c in self.connections):
+            raise CoSimError(f"input {dst!r} is connected twice")
+        self.connections.append(s + d)
+
+    def record(self, ref: str) -> None:
+        """Record output ``comp.var`` in the result."""
+        self.recorded.append(self._var(ref, ("output",)))
+
+    def unconnected_inputs(self) -> list[str]:
+        connected = {(c[2], c[3]) for c in self.connections}
+        return [f"{c.name}.{v.name}" for c in self.components.values() for v in c.variables.values()
+                if v.causality == "input" and (c.name, v.name) not in connected and v.name not in c.parameters]
+
+    # -- order --------------------------------------------------------------------------
+    def step_order(self) -> list[str]:
+        """Gauss-Seidel order from the connections (see the module docstring)."""
+        before = {n: set() for n in self.components}  # n must step after the names in before[n]
+        for sc, _, dc, _ in self.connections:
+            if sc == dc:
+                continue
+            if self.components[sc].feedthrough:
+                before[dc].add(sc)
+            else:
+                before[sc].add(dc)
+        order, done = [], set()
+        while len(order) < len(before):
+            ready = sorted(n for n in before if n not in done and before[n] <= done)
+            if not ready:
+                loop = sorted(n for n in before if n not in done)
+                raise CoSimError(f"algebraic loop between feedthrough components {loop}: no stepping order")
+            order.append(ready[0])
+            done.add(ready[0])
+        return order
+
+    # -- run ----------------------------------------------------------------------------
+    def _instantiate(self, comp: _Component, t0: float) -> None:
+        comp.unzipdir = extract(str(comp.path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_{comp.name}_"))
+        comp.slave = FMU2Slave(guid=comp.md.guid, unzipDirectory=comp.unzipdir,
+                               modelIdentifier=comp.md.coSimulation.modelIdentifier, instanceName=comp.name)
+        log = comp.log
+
+        def logger(_env, _inst, status, category, message):
+            log.append((FMI2_STATUS[status] if 0 <= status < 6 else str(status),
+                        (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace")))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+        callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        callbacks.freeMemory = defaultCallbacks.freeMemory
+        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message for us
+        self._callbacks.append((callbacks, logger))
+        comp.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        comp.slave.setupExperiment(startTime=t0)
+        for pname, value in comp.parameters.items():
+            v = comp.variables[pname]
+            vr = [v.valueReference]
+            if v.type == "Real":
+                comp.slave.setReal(vr, [float(value)])
+            elif v.type in ("Integer", "Enumeration"):
+                comp.slave.setInteger(vr, [int(value)])
+            elif v.type == "Boolean":
+                comp.slave.setBoolean(vr, [bool(value)])
+            else:
+                comp.slave.setString(vr, [str(value)])
+        comp.slave.enterInitializationMode()
+        comp.slave.exitInitializationMode()
+
+    def _errors(self, comp: _Component) -> str:
+        msgs = [m for s, _, m in comp.log if s in ("Error", "Fatal", "Discard", "Warning")]
+        return "; ".join(msgs[-3:]) if msgs else "no message logged"
+
+    def run(self, stop_time: float, step: float, start_time: float = 0.0) -> SimResult:
+        """Run from ``start_time`` to ``stop_time`` with communication step ``step`` (s)."""
+        if not (math.isfinite(step) and step > 0 and math.isfinite(stop_time) and stop_time > start_time):
+            raise CoSimError(f"need step > 0 and stop_time > start_time, got step={step!r}, "
+                             f"start={start_time!r}, stop={stop_time!r}")
+        n = int(round((stop_time - start_time) / step))
+        if n < 1:
+            raise CoSimError("stop_time - start_time is shorter than one step")
+        order = self.step_order()
+        try:
+            for name in order:
+                try:
+                    self._instantiate(self.components[name], start_time)
+                except Exception as exc:  # fmpy raises plain Exception on a bad status
+                    raise CoSimError(f"component {name!r} failed to initialise: {exc} "
+                                     f"({self._errors(self.components[name])})") from None
+            return self._loop(order, n, step, start_time)
+        finally:
+            self.close()
+
+    def _loop(self, order, n, h, t0) -> SimResult:
+        # Every output that is connected or recorded gets a slot in one value buffer.
+        slots: dict[tuple[str, str], int] = {}
+        for sc, sv, _, _ in self.connections:
+            slots.setdefault((sc, sv), len(slots))
+        for key in self.recorded:
+            slots.setdefault(key, len(slots))
+        values = np.zeros(len(slots))
+        u32 = ctypes.c_uint32
+        for comp in self.components.values():
+            outs = [(v, s) for (c, v), s in slots.items() if c == comp.name]
+            comp.out_vrs = (u32 * len(outs))(*[comp.variables[v].valueReference for v, _ in outs])
+            comp.out_slots = np.array([s for _, s in outs], dtype=int)
+            ins = [(dv, slots[(sc, sv)]) for sc, sv, dc, dv in self.connections if dc == comp.name]
+            comp.in_vrs = (u32 * len(ins))(*[comp.variables[v].valueReference for v, _ in ins])
+            comp.in_src = np.array([s for _, s in ins], dtype=int)
+            comp.out_buf = np.zeros(len(outs))
+            self._get_outputs(comp, values)
+        rec_slots = np.array([slots[k] for k in self.recorded], dtype=int)
+        rec_of = {name: np.array([i for i, (c, _) in enumerate(self.recorded) if c == name], dtype=int)
+                  for name in order}
+        out = np.empty((n, len(self.recorded)))
+        dbl_p = ctypes.POINTER(ctypes.c_double)
+        for k in range(n):
+            t = t0 + k * h
+            row = out[k]
+            for name in order:
+                comp = self.components[name]
+                sl = comp.slave
+                cols = rec_of[name]
+                if len(comp.in_vrs):
+                    vals = values[comp.in_src]
+                    status = sl.fmi2SetReal(sl.component, comp.in_vrs, len(comp.in_vrs), vals.ctypes.data_as(dbl_p))
+                    if status > 1:
+                        raise CoSimError(f"{name}: fmi2SetReal at t={t:.9g} returned {FMI2_STATUS[status]} "
+                                         f"({self._errors(comp)})")
+                if not comp.feedthrough and len(cols):
+                    row[cols] = values[rec_slots[cols]]
+                status = sl.fmi2DoStep(sl.component, t, h, 1)
+                if status > 1:
+                    raise CoSimError(f"{name}: fmi2DoStep at t={t:.9g} returned {FMI2_STATUS[status]} "
+                                     f"({self._errors(comp)})")
+                self._get_outputs(comp, values)
+                if comp.feedthrough and len(cols):
+                    row[cols] = values[rec_slots[cols]]
+        names = ["time"] + [f"{c}.{v}" for c, v in self.recorded]
+        data = np.zeros(n, dtype=[(nm, float) for nm in names])
+        data["time"] = t0 + np.arange(n) * h
+        for i, nm in enumerate(names[1:]):
+            data[nm] = out[:, i]
+        units = {"time": "s"}
+        for c, v in self.recorded:
+            units[f"{c}.{v}"] = _unit_of(self.components[c].variables[v])
+        return SimResult(data, units, {"order": order, "step": h, "components":
+                                       {c.name: str(c.path) for c in self.components.values()}})
+
+    def _get_outputs(self, comp: _Component, values: np.ndarray) -> None:
+        if not len(comp.out_vrs):
+            return
+        sl = comp.slave
+        status = sl.fmi2GetReal(sl.component, comp.out_vrs, len(comp.out_vrs),
+                                comp.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        if status > 1:
+            raise CoSimError(f"{comp.name}: fmi2GetReal returned {FMI2_STATUS[status]} ({self._errors(comp)})")
+        values[comp.out_slots] = comp.out_buf
+
+    def close(self) -> None:
+        """Terminate and free every instance, remove the extracted files."""
+        for comp in self.components.values():
+            if comp.slave is not None:
+                try:
+                    comp.slave.terminate()
+                except Exception:  # noqa: BLE001 - an instance in error cannot terminate; free it anyway
+                    pass
+                try:
+                    comp.slave.freeInstance()
+                except Exception:  # noqa: BLE001
+                    pass
+                comp.slave = None
+            if comp.unzipdir:
+                shutil.rmtree(comp.unzipdir, ignore_errors=True)
+                comp.unzipdir = None
+
