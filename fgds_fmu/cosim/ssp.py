@@ -1,0 +1,144 @@
+"""SSP 1.0 system files: write the PSM closed loop once, run it in any SSP engine.
+
+The files stay within what fmpy's ``simulate_ssp``, libcosim and ECOS all accept
+(fmi_tooling.md §6, §7): element-to-element connections only (no system-level
+connectors), every declared component input connected, parameters as inline
+``ssd:ParameterValues`` in each component's ``ParameterBindings``.
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement, tostring
+
+from fmpy import read_model_description
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+}
+FIXED_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+@dataclass
+class SspComponent:
+    name: str
+    fmu: Path
+    parameters: dict = field(default_factory=dict)
+
+
+def _ssv_value(parent: Element, value) -> None:
+    if isinstance(value, bool):
+        SubElement(parent, "ssv:Boolean", {"value": "true" if value else "false"})
+    elif isinstance(value, int):
+        SubElement(parent, "ssv:Integer", {"value": str(value)})
+    else:
+        SubElement(parent, "ssv:Real", {"value": repr(float(value))})
+
+
+def system_description(name: str, components: list[SspComponent], connections, stop_time: float,
+                       step: float) -> bytes:
+    """The SystemStructure.ssd of ``components`` wired by ``connections``
+    ((start element, start connector, end element, end connector) tuples)."""
+    used = {(c[0], c[1]) for c in connections} | {(c[2], c[3]) for c in connections}
+    root = Element("ssd:SystemStructureDescription", {
+        "xmlns:ssd": NS["ssd"], "xmlns:ssc": NS["ssc"], "xmlns:ssv": NS["ssv"],
+        "version": "1.0", "name": name, "generationTool": "fgds-fmu"})
+    system = SubElement(root, "ssd:System", {"name": name})
+    elements = SubElement(system, "ssd:Elements")
+    for comp in components:
+        md = read_model_description(str(comp.fmu), validate=False)
+        el = SubElement(elements, "ssd:Component", {
+            "name": comp.name, "source": f"resources/{comp.fmu.name}", "type": "application/x-fmu-sharedlibrary"})
+        conns = SubElement(el, "ssd:Connectors")
+        for v in md.modelVariables:
+            if v.causality in ("input", "output") and (comp.name, v.name) in used:
+                c = SubElement(conns, "ssd:Connector", {"name": v.name, "kind": v.causality})
+                SubElement(c, f"ssc:{v.type}")
+        if comp.parameters:
+            binding = SubElement(SubElement(el, "ssd:ParameterBindings"), "ssd:ParameterBinding")
+            pset = SubElement(SubElement(binding, "ssd:ParameterValues"), "ssv:ParameterSet",
+                              {"version": "1.0", "name": f"{comp.name}_parameters"})
+            params = SubElement(pset, "ssv:Parameters")
+            for pname, value in comp.parameters.items():
+                _ssv_value(SubElement(params, "ssv:Parameter", {"name": pname}), value)
+    wires = SubElement(system, "ssd:Connections")
+    for se, sc, ee, ec in connections:
+        SubElement(wires, "ssd:Connection", {"startElement": se, "startConnector": sc,
+                                             "endElement": ee, "endConnector": ec})
+    SubElement(root, "ssd:DefaultExperiment", {"startTime": "0.0", "stopTime": repr(float(stop_time))})
+    # A vendor-neutral hint of the intended communication step (SSP 1.0 has no field for it).
+    system.set("description", f"communication step {step!r} s")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode").encode() + b"\n"
+
+
+def write_ssp(path, name: str, components: list[SspComponent], connections, stop_time: float = 10.0,
+              step: float = 1e-3) -> Path:
+    """Write an .ssp (zip: SystemStructure.ssd + resources/*.fmu), deterministically."""
+    path = Path(path)
+    ssd = system_description(name, components, connections, stop_time, step)
+    entries = {"SystemStructure.ssd": ssd}
+    for comp in components:
+        entries[f"resources/{comp.fmu.name}"] = Path(comp.fmu).read_bytes()
+    with zipfile.ZipFile(path, "w") as z:
+        for arc in sorted(entries):
+            info = zipfile.ZipInfo(arc, FIXED_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, entries[arc])
+    return path
+
+
+@dataclass
+class SspSystem:
+    """What an .ssp says: FMU files (extracted), parameters and connections."""
+
+    name: str
+    components: list[SspComponent]
+    connections: list[tuple[str, str, str, str]]
+    stop_time: float | None
+    workdir: Path
+
+    def close(self) -> None:
+        shutil.rmtree(self.workdir, ignore_errors=True)
+
+
+def read_ssp(path) -> SspSystem:
+    """Parse an .ssp with fmpy's SSD reader; the FMUs are extracted to a temporary folder
+    (removed by :meth:`SspSystem.close`)."""
+    from fmpy.ssp.ssd import Component, read_ssd
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no SSP file at {path}")
+    ssd = read_ssd(str(path), validate=False)
+    workdir = Path(tempfile.mkdtemp(prefix="fgds_ssp_"))
+    with zipfile.ZipFile(path) as z:
+        z.extractall(workdir)
+    comps = []
+    for el in ssd.system.elements:
+        if not isinstance(el, Component):
+            continue
+        params = {}
+        for binding in el.parameterBindings:
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    params[p.name] = _parse_value(p.type, p.value)
+        comps.append(SspComponent(el.name, workdir / el.source, params))
+    conns = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections]
+    stop = getattr(getattr(ssd, "defaultExperiment", None), "stopTime", None)
+    return SspSystem(ssd.system.name, comps, conns, float(stop) if stop is not None else None, workdir)
+
+
+def _parse_value(kind: str, text: str):
+    if kind == "Real":
+        return float(text)
+    if kind in ("Integer", "Enumeration"):
+        return int(text)
+    if kind == "Boolean":
+        return text.strip().lower() in ("true", "1")
+    return text
