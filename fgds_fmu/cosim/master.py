@@ -73,7 +73,6 @@ class CoSimulation:
         self.components: dict[str, _Component] = {}
         self.connections: list[tuple[str, str, str, str]] = []
         self.recorded: list[tuple[str, str]] = []
-        self._callbacks = []  # keep ctypes callbacks alive
 
     # -- set-up -------------------------------------------------------------------------
     def add_fmu(self, name: str, path, parameters: dict | None = None) -> None:
@@ -153,33 +152,9 @@ class CoSimulation:
     # -- run ----------------------------------------------------------------------------
     def _instantiate(self, comp: _Component, t0: float) -> None:
         comp.unzipdir = extract(str(comp.path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_{comp.name}_"))
-        comp.slave = FMU2Slave(guid=comp.md.guid, unzipDirectory=comp.unzipdir,
-                               modelIdentifier=comp.md.coSimulation.modelIdentifier, instanceName=comp.name)
-        log = comp.log
-
-        def logger(_env, _inst, status, category, message):
-            log.append((FMI2_STATUS[status] if 0 <= status < 6 else str(status),
-                        (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace")))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(logger)
-        callbacks.allocateMemory = defaultCallbacks.allocateMemory
-        callbacks.freeMemory = defaultCallbacks.freeMemory
-        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message for us
-        self._callbacks.append((callbacks, logger))
-        comp.slave.instantiate(callbacks=callbacks, loggingOn=True)
+        comp.slave = open_slave(comp.md, comp.unzipdir, comp.name, comp.log)
         comp.slave.setupExperiment(startTime=t0)
-        for pname, value in comp.parameters.items():
-            v = comp.variables[pname]
-            vr = [v.valueReference]
-            if v.type == "Real":
-                comp.slave.setReal(vr, [float(value)])
-            elif v.type in ("Integer", "Enumeration"):
-                comp.slave.setInteger(vr, [int(value)])
-            elif v.type == "Boolean":
-                comp.slave.setBoolean(vr, [bool(value)])
-            else:
-                comp.slave.setString(vr, [str(value)])
+        set_start_values(comp.slave, comp.variables, comp.parameters)
         comp.slave.enterInitializationMode()
         comp.slave.exitInitializationMode()
 
@@ -290,3 +265,38 @@ class CoSimulation:
                 shutil.rmtree(comp.unzipdir, ignore_errors=True)
                 comp.unzipdir = None
 
+
+
+def open_slave(md, unzipdir: str, instance_name: str, log: list) -> FMU2Slave:
+    """Instantiate a co-simulation FMU with logging on; every message the FMU logs is
+    appended to ``log`` as (status, category, message)."""
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=instance_name)
+
+    def logger(_env, _inst, status, category, message):
+        log.append((FMI2_STATUS[status] if 0 <= status < len(FMI2_STATUS) else str(status),
+                    (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace")))
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = defaultCallbacks.allocateMemory
+    callbacks.freeMemory = defaultCallbacks.freeMemory
+    addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message for us
+    slave._fgds_keepalive = (callbacks, logger)  # the FMU calls back into these
+    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    return slave
+
+
+def set_start_values(slave: FMU2Slave, variables: dict, values: dict) -> None:
+    """Set parameters/inputs by name, each with the setter of its FMI type."""
+    for name, value in values.items():
+        v = variables[name]
+        vr = [v.valueReference]
+        if v.type == "Real":
+            slave.setReal(vr, [float(value)])
+        elif v.type in ("Integer", "Enumeration"):
+            slave.setInteger(vr, [int(value)])
+        elif v.type == "Boolean":
+            slave.setBoolean(vr, [bool(value)])
+        else:
+            slave.setString(vr, [str(value)])

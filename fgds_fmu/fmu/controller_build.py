@@ -7,6 +7,13 @@ name collide, fmi_tooling.md §1.4). The law itself is not copied: the FMU's res
 the ``fgds_fmu`` modules it needs (control, model and this wrapper), the same files the
 pure-Python loop runs. The zip is rewritten deterministically (sorted entries, fixed
 timestamps), so the same sources give the same bytes and a test can tell a stale FMU.
+
+The generated subclass defines ``__init__`` (calling ``super()``) although it adds
+nothing: with pythonfmu 0.7.0, a slave class whose body has no method of its own, all of
+them inherited from a class in another module, is lost after the second
+instantiate/free cycle in a process ("module has no attribute 'FGDSController'", then a
+segmentation fault); a method in the class body (its ``__class__`` cell) avoids it.
+``tests/fmu/test_controller_fmu.py`` runs 1000 such cycles.
 """
 from __future__ import annotations
 
@@ -84,7 +91,8 @@ def build_controller_fmu(law: str, out_dir) -> Path:
         script.write_text(
             f'"""pythonfmu entry point of {model}: the law lives in fgds_fmu.control."""\n'
             "from fgds_fmu.fmu.controller_slave import ControllerSlave\n\n\n"
-            f"class {model}(ControllerSlave):\n    law = \"{law}\"\n")
+            f"class {model}(ControllerSlave):\n    law = \"{law}\"\n\n"
+            "    def __init__(self, **kwargs):\n        super().__init__(**kwargs)\n")
         package = _stage_package(tmp / "pkg")
         raw = FmuBuilder.build_FMU(
             script, dest=tmp / "out", project_files=[package], documentation_folder=_documentation(tmp, law),
