@@ -1,0 +1,118 @@
+"""CanTransport over python-can 'virtual' and UdpTransport on 127.0.0.1."""
+import socket
+import time
+
+import can
+import pytest
+
+from fgds_fmu.hil.can_codec import CanFrame, QlaCanCodec
+from fgds_fmu.hil.transport import CanTransport, TransportClosedError, UdpTransport
+
+
+def test_can_round_trip_and_standard_ids(virtual_channel):
+    codec = QlaCanCodec(6)
+    host = CanTransport("virtual", virtual_channel)
+    amp = CanTransport("virtual", virtual_channel)
+    spy = can.Bus(interface="virtual", channel=virtual_channel)
+    try:
+        frame = codec.encode_command(1, 0x8000, seq=3)
+        host.send(frame)
+        assert amp.recv(timeout=1.0) == frame
+        on_wire = spy.recv(timeout=1.0)
+        assert on_wire.is_extended_id is False and on_wire.dlc == 8
+        assert amp.recv(timeout=0.0) is None
+        start = time.monotonic()
+        assert amp.recv(timeout=0.05) is None
+        assert time.monotonic() - start >= 0.04
+        assert (host.counters.sent, amp.counters.received) == (1, 1)
+    finally:
+        host.close()
+        amp.close()
+        spy.shutdown()
+
+
+def test_can_drops_frames_outside_the_protocol(virtual_channel):
+    with CanTransport("virtual", virtual_channel) as receiver:
+        other = can.Bus(interface="virtual", channel=virtual_channel)
+        try:
+            other.send(can.Message(arbitration_id=0x026, data=bytes(8), is_extended_id=True))
+            other.send(can.Message(arbitration_id=0x026, is_remote_frame=True,
+                                   is_extended_id=False))
+            other.send(can.Message(arbitration_id=0x026, is_error_frame=True,
+                                   is_extended_id=False))
+            other.send(can.Message(arbitration_id=0x026, data=bytes(8), is_extended_id=False))
+            assert receiver.recv(timeout=1.0) == CanFrame(0x026, bytes(8))
+            assert receiver.counters.dropped == 3
+        finally:
+            other.shutdown()
+
+
+def test_can_send_validation_and_close(virtual_channel):
+    transport = CanTransport("virtual", virtual_channel)
+    for bad in (CanFrame(0x800, bytes(8)), CanFrame(-1, b""), CanFrame(0x026, bytes(9)),
+                CanFrame(0x026, "12345678")):
+        with pytest.raises(ValueError):
+            transport.send(bad)
+    transport.close()
+    transport.close()                       # idempotent
+    with pytest.raises(TransportClosedError):
+        transport.send(CanFrame(0x026, bytes(8)))
+    with pytest.raises(TransportClosedError):
+        transport.recv(0)
+
+
+def _free_port() -> int:
+    # Ask the OS for an ephemeral port; both ends must know each other's port up front.
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def udp_pair():
+    host_port, fpga_port = _free_port(), _free_port()
+    host = UdpTransport(("127.0.0.1", fpga_port), bind=("127.0.0.1", host_port))
+    fpga = UdpTransport(("127.0.0.1", host_port), bind=("127.0.0.1", fpga_port))
+    yield host, fpga
+    host.close()
+    fpga.close()
+
+
+def test_udp_round_trip(udp_pair):
+    host, fpga = udp_pair
+    assert host.local_address[0] == "127.0.0.1"
+    host.send(b"request")
+    assert fpga.recv(timeout=1.0) == b"request"
+    fpga.send(bytes(160))
+    assert host.recv(timeout=1.0) == bytes(160)
+    assert host.recv(timeout=0.0) is None
+    start = time.monotonic()
+    assert host.recv(timeout=0.05) is None
+    assert time.monotonic() - start >= 0.04
+
+
+def test_udp_drops_and_counts_foreign_sources(udp_pair):
+    host, fpga = udp_pair
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as intruder:
+        intruder.bind(("127.0.0.1", 0))
+        for _ in range(3):
+            intruder.sendto(b"spoofed", host.local_address)
+        fpga.send(b"genuine")
+        assert host.recv(timeout=1.0) == b"genuine"
+    assert host.counters.dropped == 3 and host.counters.received == 1
+
+
+def test_udp_oversized_datagram_arrives_whole(udp_pair):
+    host, fpga = udp_pair
+    fpga.send(bytes(9000))       # the codec, not the transport, rejects a wrong size
+    assert len(host.recv(timeout=1.0)) == 9000
+
+
+def test_udp_default_bind_is_loopback():
+    with UdpTransport(("localhost", 1394)) as transport:
+        assert transport.local_address[0] == "127.0.0.1"
+        assert transport.peer == ("127.0.0.1", 1394)
+        with pytest.raises(ValueError):
+            transport.send("text")
+    with pytest.raises(TransportClosedError):
+        transport.recv(0)
