@@ -1,23 +1,23 @@
 """A fixed-step FMI 2.0 co-simulation master on fmpy's FMU2Slave API.
 
-Stepping order (Gauss-Seidel, derived from the FMUs themselves): a connection from a
-component whose outputs depend on its inputs (direct feedthrough, or undeclared, as
-pythonfmu FMUs are) forces that component to step *before* the consumer; a connection
-from a component without feedthrough (a plant, a trajectory generator: their outputs are
-their state at t) forces the consumer to step *before* it, so the consumer reads the
-value at t and not at t + h. For trajectory → controller ↔ plant this gives controller,
+Stepping order (Gauss-Seidel, derived from the FMUs themselves): a connection from an
+output that depends on its component's inputs (direct feedthrough, or undeclared, as in
+pythonfmu FMUs) forces that component to step *before* the consumer; a connection from an
+output without feedthrough (a plant's state, a trajectory: values at t) forces the
+consumer to step *before* the producer, so it reads the value at t and not at t + h. For trajectory → controller ↔ plant this gives controller,
 plant, trajectory: the controller FMU's "outputs hold the effort over [t, t + h]"
 semantics with no added delay, the same timing as :func:`fgds_fmu.sim.simulate`.
 
 Time is t_k = t0 + k·h (never accumulated). Values move through preallocated arrays and
 fmpy's raw ctypes calls, so the master adds a few µs per FMU and step.
 
-Row k of the result holds, for each recorded variable, its value on [t_k, t_k + h): a
-non-feedthrough component's output before its step, a feedthrough component's after.
+Row k of the result holds, for each recorded variable, its value on [t_k, t_k + h): an
+output without feedthrough is read before its component steps, one with feedthrough after.
 """
 from __future__ import annotations
 
 import ctypes
+import itertools
 import math
 import shutil
 import tempfile
@@ -47,7 +47,7 @@ class _Component:
     slave: FMU2Slave | None = None
     unzipdir: str | None = None
     variables: dict = field(default_factory=dict)  # name → ScalarVariable
-    feedthrough: bool = True
+    feedthrough: set = field(default_factory=set)  # outputs that depend on inputs (or may)
     log: list = field(default_factory=list)
     # filled by _plan(): value references and slots in the value buffer
     in_vrs: object = None
@@ -87,10 +87,9 @@ class CoSimulation:
             raise CoSimError(f"component {name!r}: {path} is not a co-simulation FMU")
         comp = _Component(name, path, dict(parameters or {}), md=md)
         comp.variables = {v.name: v for v in md.modelVariables}
-        outputs = [u for u in md.outputs]
-        # Feedthrough unless every output declares it depends on no input.
-        comp.feedthrough = not outputs or any(u.dependencies is None or any(
-            d.causality == "input" for d in u.dependencies) for u in outputs)
+        # An output has feedthrough unless it declares dependencies without any input.
+        comp.feedthrough = {u.variable.name for u in md.outputs if u.dependencies is None
+                            or any(d.causality == "input" for d in u.dependencies)}
         for pname in comp.parameters:
             v = comp.variables.get(pname)
             if v is None or v.causality not in ("parameter", "input"):
@@ -132,10 +131,10 @@ class CoSimulation:
     def step_order(self) -> list[str]:
         """Gauss-Seidel order from the connections (see the module docstring)."""
         before = {n: set() for n in self.components}  # n must step after the names in before[n]
-        for sc, _, dc, _ in self.connections:
+        for sc, sv, dc, _ in self.connections:
             if sc == dc:
                 continue
-            if self.components[sc].feedthrough:
+            if sv in self.components[sc].feedthrough:
                 before[dc].add(sc)
             else:
                 before[sc].add(dc)
@@ -201,8 +200,13 @@ class CoSimulation:
             comp.out_buf = np.zeros(len(outs))
             self._get_outputs(comp, values)
         rec_slots = np.array([slots[k] for k in self.recorded], dtype=int)
-        rec_of = {name: np.array([i for i, (c, _) in enumerate(self.recorded) if c == name], dtype=int)
-                  for name in order}
+        # Recorded columns of each component: read before its step (no feedthrough) or after.
+        rec_before, rec_after = {}, {}
+        for name in order:
+            ft = self.components[name].feedthrough
+            cols = [(i, v) for i, (c, v) in enumerate(self.recorded) if c == name]
+            rec_before[name] = np.array([i for i, v in cols if v not in ft], dtype=int)
+            rec_after[name] = np.array([i for i, v in cols if v in ft], dtype=int)
         out = np.empty((n, len(self.recorded)))
         dbl_p = ctypes.POINTER(ctypes.c_double)
         for k in range(n):
@@ -211,21 +215,22 @@ class CoSimulation:
             for name in order:
                 comp = self.components[name]
                 sl = comp.slave
-                cols = rec_of[name]
                 if len(comp.in_vrs):
                     vals = values[comp.in_src]
                     status = sl.fmi2SetReal(sl.component, comp.in_vrs, len(comp.in_vrs), vals.ctypes.data_as(dbl_p))
                     if status > 1:
                         raise CoSimError(f"{name}: fmi2SetReal at t={t:.9g} returned {FMI2_STATUS[status]} "
                                          f"({self._errors(comp)})")
-                if not comp.feedthrough and len(cols):
+                cols = rec_before[name]
+                if len(cols):
                     row[cols] = values[rec_slots[cols]]
                 status = sl.fmi2DoStep(sl.component, t, h, 1)
                 if status > 1:
                     raise CoSimError(f"{name}: fmi2DoStep at t={t:.9g} returned {FMI2_STATUS[status]} "
                                      f"({self._errors(comp)})")
                 self._get_outputs(comp, values)
-                if comp.feedthrough and len(cols):
+                cols = rec_after[name]
+                if len(cols):
                     row[cols] = values[rec_slots[cols]]
         names = ["time"] + [f"{c}.{v}" for c, v in self.recorded]
         data = np.zeros(n, dtype=[(nm, float) for nm in names])
@@ -253,12 +258,8 @@ class CoSimulation:
         for comp in self.components.values():
             if comp.slave is not None:
                 try:
-                    comp.slave.terminate()
-                except Exception:  # noqa: BLE001 - an instance in error cannot terminate; free it anyway
-                    pass
-                try:
-                    comp.slave.freeInstance()
-                except Exception:  # noqa: BLE001
+                    close_slave(comp.slave)
+                except Exception:  # noqa: BLE001 - closing must reach every component
                     pass
                 comp.slave = None
             if comp.unzipdir:
@@ -267,24 +268,56 @@ class CoSimulation:
 
 
 
-def open_slave(md, unzipdir: str, instance_name: str, log: list) -> FMU2Slave:
-    """Instantiate a co-simulation FMU with logging on; every message the FMU logs is
-    appended to ``log`` as (status, category, message)."""
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=instance_name)
+# One logger callback for every instance, alive as long as the process: fmpy's variadic
+# proxy (addLoggerProxy) forwards to the Python callback last registered, so per-instance
+# callbacks would route messages to the wrong instance — or to a freed one, a crash. The
+# FMU hands back its callbacks' componentEnvironment, an id here, which selects the log.
+_LOGS: dict[int, list] = {}
+_ENV_IDS = itertools.count(1)
 
-    def logger(_env, _inst, status, category, message):
+
+def _dispatch(env, _instance, status, category, message):
+    log = _LOGS.get(env or 0)
+    if log is not None:
         log.append((FMI2_STATUS[status] if 0 <= status < len(FMI2_STATUS) else str(status),
                     (category or b"").decode(errors="replace"), (message or b"").decode(errors="replace")))
 
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+def open_slave(md, unzipdir: str, instance_name: str, log: list) -> FMU2Slave:
+    """Instantiate a co-simulation FMU with logging on; every message the FMU logs is
+    appended to ``log`` as (status, category, message). Release it with :func:`close_slave`."""
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=instance_name)
+    env = next(_ENV_IDS)
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.logger = _LOGGER
     callbacks.allocateMemory = defaultCallbacks.allocateMemory
     callbacks.freeMemory = defaultCallbacks.freeMemory
+    callbacks.componentEnvironment = env
     addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message for us
-    slave._fgds_keepalive = (callbacks, logger)  # the FMU calls back into these
-    slave.instantiate(callbacks=callbacks, loggingOn=True)
+    _LOGS[env] = log
+    slave._fgds_env = env  # the FMU keeps a pointer to callbacks: they live with the slave
+    try:
+        slave.instantiate(callbacks=callbacks, loggingOn=True)
+    except Exception:
+        del _LOGS[env]
+        raise
     return slave
+
+
+def close_slave(slave: FMU2Slave) -> None:
+    """Terminate (when possible) and free an instance, unload its library, drop its log."""
+    try:
+        slave.terminate()
+    except Exception:  # noqa: BLE001 - an instance in error cannot terminate; free it anyway
+        pass
+    try:
+        slave.freeInstance()
+    finally:
+        _LOGS.pop(getattr(slave, "_fgds_env", 0), None)
 
 
 def set_start_values(slave: FMU2Slave, variables: dict, values: dict) -> None:

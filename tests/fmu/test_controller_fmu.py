@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 from fmpy.validation import validate_fmu
 
 from fgds_fmu.control import make_controller
-from fgds_fmu.cosim.master import open_slave
+from fgds_fmu.cosim.master import close_slave, open_slave
 from fgds_fmu.fmu.controller_build import MODEL_NAMES, build_controller_fmu
 from fgds_fmu.model import PSMPlant
 from fgds_fmu.trajectory import SinusoidTrajectory
@@ -45,8 +45,7 @@ class Controller:
         return np.array(self.slave.getReal(self.tau))
 
     def free(self):
-        self.slave.terminate()
-        self.slave.freeInstance()
+        close_slave(self.slave)
 
 
 @pytest.mark.parametrize("law", LAWS)
@@ -179,8 +178,7 @@ def test_two_controller_fmus_and_the_plant_in_one_process():
     plant.doStep(0.0, 1e-3)
     for s in (fg, ct):
         s.free()
-    plant.terminate()
-    plant.freeInstance()
+    close_slave(plant)
 
 
 def _rss_kb():

@@ -1,0 +1,161 @@
+"""The PSM closed loop as FMUs: Trajectory.fmu → <Law>Controller.fmu ↔ PSMPlant.fmu.
+
+:func:`psm_system` wires the three FMUs on a :class:`CoSimulation` (every input
+connected, F_e from the trajectory's constant force), :func:`simulate_fmu` runs it and
+returns the same :class:`fgds_fmu.sim.SimResult` (same field names and units) as the
+pure-Python :func:`fgds_fmu.sim.simulate`, so both can be compared column by column.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+
+from ..model.kinematics import tip_position_fast
+from ..model.plant import PlantParams
+from ..sim import BASE_FIELDS, DIAGNOSTIC_UNITS, SimResult
+from .master import CoSimError, CoSimulation
+
+FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
+CONTROLLER_FMUS = {"fgds": "FGDSController.fmu", "ctm": "CTMController.fmu", "pid": "PIDController.fmu"}
+DIAGNOSTICS = {"fgds": ("K1", "K2", "S1", "S2"), "ctm": (), "pid": ()}
+#: PlantParams fields with a scalar FMU parameter of the same name.
+PLANT_SCALARS = ("mass_scale", "counterweight_scale", "friction_scale", "coulomb_scale", "viscous_scale",
+                 "cable_friction_scale", "spring_scale", "hard_stops", "disturbance_amplitude",
+                 "disturbance_frequency_scale", "effort_limits", "gravity", "tool_offset", "substeps")
+
+
+def _joint(name: str):
+    return [f"{name}[{i}]" for i in (1, 2, 3)]
+
+
+def plant_parameters(plant: dict | PlantParams | None, q0, qd0) -> dict:
+    """FMU start values of PSMPlant for PlantParams-like settings and an initial state."""
+    if isinstance(plant, PlantParams):
+        plant = {f.name: getattr(plant, f.name) for f in fields(plant)}
+    plant = dict(plant or {})
+    params = {}
+    for key in list(plant):
+        if key in PLANT_SCALARS:
+            params[key] = plant.pop(key)
+        elif key == "effort_max":
+            params.update(zip(_joint("effort_max"), plant.pop(key)))
+    defaults = PlantParams()
+    # Structured sub-parameters (friction, springs, ...) must be the FMU's defaults here.
+    for key, value in plant.items():
+        if not hasattr(defaults, key) or value != getattr(defaults, key):
+            raise CoSimError(f"plant parameter {key!r} cannot be passed to PSMPlant.fmu by simulate_fmu; "
+                             "set the FMU variables directly with CoSimulation")
+    params.update(zip(_joint("q0"), map(float, q0)))
+    params.update(zip(_joint("qd0"), map(float, qd0)))
+    return params
+
+
+def trajectory_parameters(trajectory: dict | None) -> dict:
+    """FMU start values of Trajectory for SinusoidTrajectory-like settings (kind 1), or
+    PointToPointTrajectory-like ones (``waypoints``, ``dwell``: kind 2)."""
+    trajectory = dict(trajectory or {})
+    if "waypoints" in trajectory:
+        pts = np.asarray(trajectory.pop("waypoints"), dtype=float)
+        params = {"kind": 2, "n_waypoints": len(pts)}
+        for k, p in enumerate(pts):
+            params.update({f"waypoints[{k + 1},{i + 1}]": float(v) for i, v in enumerate(p)})
+        if "dwell" in trajectory:
+            params["dwell"] = float(trajectory.pop("dwell"))
+    else:
+        params = {"kind": 1}
+        for key in ("center", "amplitude", "frequency", "phase"):
+            if key in trajectory:
+                params.update(zip(_joint(key), map(float, np.broadcast_to(trajectory.pop(key), 3))))
+    if "F_e" in trajectory:
+        params.update(zip(_joint("F_e_const"), map(float, trajectory.pop("F_e"))))
+    if trajectory:
+        raise CoSimError(f"unknown trajectory settings {sorted(trajectory)}")
+    return params
+
+
+def psm_system(controller: str = "fgds", plant_params: dict | None = None, trajectory_params: dict | None = None,
+               controller_params: dict | None = None, fmu_dir=FMU_DIR) -> CoSimulation:
+    """Trajectory → controller ↔ plant on a master, with everything of interest recorded."""
+    if controller not in CONTROLLER_FMUS:
+        raise CoSimError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLER_FMUS)}")
+    fmu_dir = Path(fmu_dir)
+    sim = CoSimulation()
+    sim.add_fmu("trajectory", fmu_dir / "Trajectory.fmu", trajectory_params)
+    sim.add_fmu("controller", fmu_dir / CONTROLLER_FMUS[controller], controller_params)
+    sim.add_fmu("plant", fmu_dir / "PSMPlant.fmu", plant_params)
+    for name in ("q_ref", "qd_ref", "qdd_ref"):
+        for v in _joint(name):
+            sim.connect(f"trajectory.{v}", f"controller.{v}")
+    for name in ("q", "qd"):
+        for v in _joint(name):
+            sim.connect(f"plant.{v}", f"controller.{v}")
+    for i in (1, 2, 3):
+        sim.connect(f"controller.tau[{i}]", f"plant.tau[{i}]")
+        sim.connect(f"trajectory.F_e[{i}]", f"controller.F_e[{i}]")
+        sim.connect(f"trajectory.F_e[{i}]", f"plant.F_e[{i}]")
+    for name in ("q_ref", "qd_ref", "qdd_ref"):
+        for v in _joint(name):
+            sim.record(f"trajectory.{v}")
+    for name in ("q", "qd"):
+        for v in _joint(name):
+            sim.record(f"plant.{v}")
+    for v in _joint("tau"):
+        sim.record(f"controller.{v}")
+    for name in ("tau_applied", "x_tip"):
+        for v in _joint(name):
+            sim.record(f"plant.{v}")
+    sim.record("plant.E_mech")
+    for name in DIAGNOSTICS[controller]:
+        for v in _joint(name):
+            sim.record(f"controller.{v}")
+    return sim
+
+
+def as_sim_result(raw: SimResult, controller: str, tool_offset: float) -> SimResult:
+    """The master's ``comp.var`` columns renamed to :func:`fgds_fmu.sim.simulate`'s fields."""
+    d = raw.data
+    source = {"time": "time", "E_mech": "plant.E_mech"}
+    for name, comp in (("q_ref", "trajectory"), ("qd_ref", "trajectory"), ("qdd_ref", "trajectory"),
+                       ("q", "plant"), ("qd", "plant"), ("tau", "controller"), ("tau_applied", "plant"),
+                       ("x_tip", "plant")):
+        for v in _joint(name):
+            source[v] = f"{comp}.{v}"
+    extra = [v for name in DIAGNOSTICS[controller] for v in _joint(name)]
+    names = [n for n, _ in BASE_FIELDS] + extra
+    data = np.zeros(len(d), dtype=[(n, float) for n in names])
+    for n in names:
+        if n.startswith("x_tip_ref"):
+            continue
+        data[n] = d[source.get(n, f"controller.{n}")]
+    q_ref = np.column_stack([data[v] for v in _joint("q_ref")])
+    ref_tip = np.array([tip_position_fast(q, tool_offset) for q in q_ref])
+    for i, v in enumerate(_joint("x_tip_ref")):
+        data[v] = ref_tip[:, i]
+    units = dict(BASE_FIELDS)
+    units.update({v: DIAGNOSTIC_UNITS[v.split("[")[0]] for v in extra})
+    return SimResult(data, units, {**raw.meta, "controller": controller, "backend": "fmu"})
+
+
+def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = None,
+                 trajectory: dict | None = None, duration: float = 10.0, period: float = 1e-3,
+                 q0=None, qd0=None, fmu_dir=FMU_DIR) -> SimResult:
+    """The closed loop through the FMUs; the same result layout as ``fgds_fmu.sim.simulate``.
+
+    ``plant``: PlantParams or a dict of its fields; ``trajectory``: SinusoidTrajectory
+    fields (center, amplitude, frequency, phase) or waypoints/dwell, and F_e (N);
+    ``q0``/``qd0``: initial plant state (default: the reference at t = 0, at rest)."""
+    from ..trajectory import PointToPointTrajectory, SinusoidTrajectory
+
+    traj_settings = dict(trajectory or {})
+    py_traj = (PointToPointTrajectory(**{k: v for k, v in traj_settings.items() if k in ("waypoints", "dwell")})
+               if "waypoints" in traj_settings else
+               SinusoidTrajectory(**{k: tuple(np.broadcast_to(v, 3)) for k, v in traj_settings.items()
+                                     if k in ("center", "amplitude", "frequency", "phase")}))
+    q_start = py_traj.sample(0.0)[0] if q0 is None else np.asarray(q0, dtype=float)
+    pp = plant_parameters(plant, q_start, np.zeros(3) if qd0 is None else qd0)
+    sim = psm_system(controller, pp, trajectory_parameters(trajectory), {"period": period}, fmu_dir)
+    raw = sim.run(stop_time=duration, step=period)
+    tool = float(pp.get("tool_offset", PlantParams().tool_offset))
+    return as_sim_result(raw, controller, tool)
