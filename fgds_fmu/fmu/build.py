@@ -1,0 +1,343 @@
+"""Build the native (C) FMI 2.0 co-simulation FMUs of :mod:`fgds_fmu.fmu`.
+
+A model is a folder ``native/<ModelIdentifier>/`` holding ``config.h`` and its C sources;
+``native/src`` is the FMI layer all models share (contract: ``native/src/fmu_model.h``).
+:func:`build_native_fmu` turns one into an FMU:
+
+1. it parses ``config.h``: the ``#define`` metadata and the ``MODEL_VARIABLES`` table, one
+   ``X(type, field, name, causality, variability, unit, start, min, max, description)``
+   row per variable, value reference = row index — the same table the C layer expands;
+2. it writes ``modelDescription.xml`` from them (unit definitions, ModelStructure, the FMI 2
+   ``<SourceFiles>``), and ``sources/buildDescription.xml``, and derives the GUID from a hash
+   of the description and every source, which goes to the C side as a generated ``guid.h``;
+3. it compiles ``binaries/linux64/<id>.so`` with gcc, warnings as errors, only the ``fmi2*``
+   functions and ``FMU_EXPORT`` test entry points visible;
+4. it zips sorted entries with fixed timestamps and permissions, so the same sources give a
+   byte-identical FMU on the same machine (``tests/fmu`` rebuilds and compares).
+
+The FMI headers come from fmpy (``fmpy/c-code``) and are not shipped: an importer compiling
+``sources/`` (e.g. ``fmpy compile``) supplies its own. Units come from
+:mod:`fgds_fmu.fmu.units`, shared with the pythonfmu controller FMUs. Parameters are
+``fixed`` only: the layer has no hook to re-derive constants after a change in step mode.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import fmpy
+
+from .units import UNIT_DEFINITIONS, add_unit_definitions
+
+NATIVE_DIR = Path(__file__).resolve().parent / "native"
+SHARED_DIR = NATIVE_DIR / "src"
+FMI_HEADERS_DIR = Path(fmpy.__file__).resolve().parent / "c-code"
+
+#: gcc flags of every native FMU (fmi_tooling.md §3.4, §6(b)): strict C99, warnings are
+#: errors, hidden visibility (fmi2Functions.h and FMU_EXPORT mark what is exported),
+#: libgcc linked statically so the binary needs only libc and libm.
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared",
+          "-fvisibility=hidden", "-static-libgcc")
+LIBS = ("-lm",)
+PLATFORM = "linux64"
+
+#: Log categories of native/src/fmi2Functions.c, in the order of its LOG_* flags.
+LOG_CATEGORIES = (
+    ("logEvents", "instantiation, initialization, termination, reset (only with loggingOn)"),
+    ("logStatusWarning", "ignored inputs such as an unusable resource location"),
+    ("logStatusDiscard", "status queries the FMU cannot answer"),
+    ("logStatusError", "refused calls and failed steps, naming the variable or state"),
+)
+
+_TYPES = ("Real", "Integer", "Boolean")
+_CAUSALITIES = ("parameter", "input", "output")
+_VARIABILITIES = ("fixed", "discrete", "continuous")
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One row of MODEL_VARIABLES; ``start``/``min``/``max`` are XML literals or None."""
+
+    value_reference: int
+    type: str
+    name: str
+    causality: str
+    variability: str
+    unit: str
+    start: str | None
+    min: str | None
+    max: str | None
+    description: str
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """What ``config.h`` says about a model."""
+
+    identifier: str
+    description: str
+    stop_time: float
+    step_size: float
+    feedthrough: dict[str, tuple[str, ...]]  # output name -> input names it depends on
+    variables: tuple[Variable, ...]
+
+
+# -- config.h ---------------------------------------------------------------------------
+
+def _c_string(token: str, where: str) -> str:
+    if not (len(token) >= 2 and token[0] == token[-1] == '"') or "\\" in token[1:-1]:
+        raise ValueError(f"{where}: expected a plain string literal, got {token!r}")
+    return token[1:-1]
+
+
+def _literal(token: str, type_: str, where: str) -> str | None:
+    """An XML value for a C literal of the table (NOMIN/NOMAX mean unbounded)."""
+    if token in ("NOMIN", "NOMAX"):
+        return None
+    try:
+        if type_ == "Real":
+            return repr(float(token))
+        value = int(token)
+    except ValueError:
+        raise ValueError(f"{where}: {token!r} is not a literal {type_}") from None
+    if type_ == "Boolean":
+        if value not in (0, 1):
+            raise ValueError(f"{where}: Boolean start must be 0 or 1, got {token!r}")
+        return "true" if value else "false"
+    return str(value)
+
+
+_ROW = re.compile(r"^\s*X\((.*)\)\s*(\\?)\s*$")
+_ARG = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,"]+?)\s*(?:,|$)')
+_DEFINE = re.compile(r"^#define\s+(MODEL_IDENTIFIER|MODEL_DESCRIPTION|DEFAULT_STOP_TIME|DEFAULT_STEP_SIZE"
+                     r"|MODEL_FEEDTHROUGH)\s+(.+?)\s*$")
+
+
+def _split_args(text: str) -> list[str]:
+    args, pos = [], 0
+    while pos < len(text):
+        m = _ARG.match(text, pos)
+        if not m or m.end() == pos:
+            raise ValueError(f"cannot split {text!r} at column {pos}")
+        args.append(m.group(1))
+        pos = m.end()
+    return args
+
+
+def read_model_config(model_dir: str | os.PathLike) -> ModelConfig:
+    """Parse ``config.h`` of a model folder (see the module docstring)."""
+    path = Path(model_dir) / "config.h"
+    lines = path.read_text(encoding="utf-8").splitlines()
+    defines: dict[str, str] = {}
+    for line in lines:
+        m = _DEFINE.match(line)
+        if m:
+            defines[m.group(1)] = m.group(2)
+    missing = {"MODEL_IDENTIFIER", "MODEL_DESCRIPTION", "DEFAULT_STOP_TIME", "DEFAULT_STEP_SIZE"} - defines.keys()
+    if missing:
+        raise ValueError(f"{path}: missing #define {', '.join(sorted(missing))}")
+    try:
+        start = lines.index("#define MODEL_VARIABLES(X) \\") + 1
+    except ValueError:
+        raise ValueError(f"{path}: no '#define MODEL_VARIABLES(X) \\' line") from None
+    variables: list[Variable] = []
+    for lineno, line in enumerate(lines[start:], start + 1):
+        where = f"{path}:{lineno}"
+        m = _ROW.match(line)
+        if not m:
+            raise ValueError(f"{where}: expected an X(...) row, got {line!r}")
+        args = _split_args(m.group(1))
+        if len(args) != 10:
+            raise ValueError(f"{where}: expected 10 arguments, got {len(args)}")
+        type_, _field, name, causality, variability, unit, start_, min_, max_, description = args
+        if type_ not in _TYPES or causality not in _CAUSALITIES or variability not in _VARIABILITIES:
+            raise ValueError(f"{where}: unknown type, causality or variability in {line.strip()!r}")
+        unit = _c_string(unit, where)
+        if unit and unit not in UNIT_DEFINITIONS:
+            raise ValueError(f"{where}: unit {unit!r} has no entry in fgds_fmu.fmu.units.UNIT_DEFINITIONS")
+        variables.append(Variable(len(variables), type_, _c_string(name, where), causality, variability, unit,
+                                  _literal(start_, type_, where), _literal(min_, type_, where),
+                                  _literal(max_, type_, where), _c_string(description, where)))
+        if not m.group(2):  # the last row has no line continuation
+            break
+    names = [v.name for v in variables]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: duplicate variable names")
+    feedthrough: dict[str, tuple[str, ...]] = {}
+    for item in filter(None, _c_string(defines.get("MODEL_FEEDTHROUGH", '""'), str(path)).split(";")):
+        output, _, inputs = item.partition(":")
+        feedthrough[output.strip()] = tuple(i.strip() for i in inputs.split(","))
+    by_name = {v.name: v for v in variables}
+    for output, inputs in feedthrough.items():
+        if by_name.get(output) is None or by_name[output].causality != "output" or any(
+                by_name.get(i) is None or by_name[i].causality != "input" for i in inputs):
+            raise ValueError(f"{path}: MODEL_FEEDTHROUGH entry {output}: {inputs} does not map an output to inputs")
+    return ModelConfig(_c_string(defines["MODEL_IDENTIFIER"], str(path)),
+                       _c_string(defines["MODEL_DESCRIPTION"], str(path)), float(defines["DEFAULT_STOP_TIME"]),
+                       float(defines["DEFAULT_STEP_SIZE"]), feedthrough, tuple(variables))
+
+
+# -- XML --------------------------------------------------------------------------------
+
+def _to_xml(root: ET.Element) -> bytes:
+    ET.indent(root, space="  ")
+    return (b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8", xml_declaration=False)
+            + b"\n")
+
+
+def model_description_xml(config: ModelConfig, guid: str, source_files: list[str]) -> bytes:
+    """FMI 2.0 co-simulation model description of a native model."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": config.identifier, "guid": guid, "description": config.description,
+        "generationTool": "fgds_fmu.fmu.build", "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0"})
+    # Capabilities of the shared layer: any h > 0 (models sub-step internally), state = one
+    # POD struct (get/set/serialize), no input interpolation, no directional derivatives.
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": config.identifier, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in source_files:
+        ET.SubElement(files, "File", {"name": name})
+    add_unit_definitions(root, {v.unit for v in config.variables if v.unit})
+    categories = ET.SubElement(root, "LogCategories")
+    for name, description in LOG_CATEGORIES:
+        ET.SubElement(categories, "Category", {"name": name, "description": description})
+    ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": repr(config.stop_time),
+                                              "stepSize": repr(config.step_size)})
+    variables = ET.SubElement(root, "ModelVariables")
+    for v in config.variables:
+        attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
+                 "causality": v.causality, "variability": v.variability}
+        if v.causality == "parameter":
+            attrs["initial"] = "exact"
+        elif v.causality == "output":
+            attrs["initial"] = "calculated"
+        sv = ET.SubElement(variables, "ScalarVariable", attrs)
+        typed: dict[str, str] = {}
+        if v.unit:
+            typed["unit"] = v.unit
+        if v.min is not None:
+            typed["min"] = v.min
+        if v.max is not None:
+            typed["max"] = v.max
+        if v.causality != "output":
+            typed["start"] = v.start
+        ET.SubElement(sv, v.type, typed)
+    index = {v.name: v.value_reference + 1 for v in config.variables}  # 1-based ScalarVariable index
+    structure = ET.SubElement(root, "ModelStructure")
+    outputs = ET.SubElement(structure, "Outputs")
+    initial = ET.SubElement(structure, "InitialUnknowns")
+    for v in config.variables:
+        if v.causality != "output":
+            continue
+        deps = " ".join(str(index[i]) for i in config.feedthrough.get(v.name, ()))
+        attrs = {"index": str(index[v.name]), "dependencies": deps}
+        if deps:
+            attrs["dependenciesKind"] = " ".join("dependent" for _ in config.feedthrough[v.name])
+        ET.SubElement(outputs, "Unknown", attrs)
+        # No dependencies attribute: an initial output may depend on every parameter.
+        ET.SubElement(initial, "Unknown", {"index": str(index[v.name])})
+    return _to_xml(root)
+
+
+def build_description_xml(identifier: str, source_files: list[str]) -> bytes:
+    """``sources/buildDescription.xml`` (FMI 3.0 schema, also read for FMI 2.0.4 FMUs)."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    config = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": identifier})
+    file_set = ET.SubElement(config, "SourceFileSet", {"language": "C99"})
+    for name in source_files:
+        ET.SubElement(file_set, "SourceFile", {"name": name})
+    ET.SubElement(config, "Library", {"name": "m", "external": "true", "description": "C math library"})
+    return _to_xml(root)
+
+
+def content_guid(model_description_without_guid: bytes, sources: dict[str, bytes]) -> str:
+    """A GUID that changes whenever the model description or any source does."""
+    h = hashlib.sha256(model_description_without_guid)
+    for name in sorted(sources):
+        data = sources[name]
+        h.update(f"\0{name}\0{len(data)}\0".encode())
+        h.update(data)
+    d = h.hexdigest()
+    return f"{{{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}}}"
+
+
+# -- compile and package ----------------------------------------------------------------
+
+def compile_shared_library(sources_dir: Path, c_files: list[str], output: Path, cc: str = "gcc") -> None:
+    """gcc the C files of ``sources_dir`` (run inside it, so no absolute path reaches the
+    binary) into the shared library ``output``; raises RuntimeError with gcc's messages."""
+    output.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *CFLAGS, f"-I{FMI_HEADERS_DIR}", "-I.", *c_files, "-o", str(output.resolve()), *LIBS]
+    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+
+
+def write_deterministic_zip(files: dict[str, bytes], path: Path) -> None:
+    """Zip ``files`` (archive name -> bytes) in sorted order with a fixed timestamp, Unix
+    permissions 0644 and deflate level 9, so equal content gives equal bytes."""
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w") as zf:
+        for name in sorted(files):
+            info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3  # Unix, so external_attr holds the mode bits
+            info.external_attr = 0o100644 << 16
+            zf.writestr(info, files[name], compresslevel=9)
+    os.replace(tmp, path)
+
+
+def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc") -> Path:
+    """Build ``native/<model>`` into ``out_dir/<model>.fmu`` and return its path."""
+    if fmpy.platform != PLATFORM:
+        raise RuntimeError(f"binaries are built for {PLATFORM} only (this is {fmpy.platform}); "
+                           "compile the FMU's sources/ there with 'fmpy compile'")
+    model_dir = NATIVE_DIR / model
+    config = read_model_config(model_dir)
+    if config.identifier != model:
+        raise ValueError(f"{model_dir}/config.h: MODEL_IDENTIFIER is {config.identifier!r}, expected {model!r}")
+    sources: dict[str, bytes] = {}
+    for folder in (SHARED_DIR, model_dir):
+        for f in sorted(folder.iterdir()):
+            if f.suffix in (".c", ".h"):
+                if f.name in sources or f.name == "guid.h":
+                    raise ValueError(f"source file name {f.name} is used twice (or is the generated guid.h)")
+                sources[f.name] = f.read_bytes()
+    c_files = sorted(n for n in sources if n.endswith(".c"))
+    guid = content_guid(model_description_xml(config, "", c_files), sources)
+    sources["guid.h"] = (f"/* Generated by fgds_fmu.fmu.build: hash of the model description and sources. */\n"
+                         f'#define MODEL_GUID "{guid}"\n').encode()
+    files = {f"sources/{name}": data for name, data in sources.items()}
+    files["sources/buildDescription.xml"] = build_description_xml(config.identifier, c_files)
+    files["modelDescription.xml"] = model_description_xml(config, guid, c_files)
+    binary = f"binaries/{PLATFORM}/{config.identifier}.so"
+    with tempfile.TemporaryDirectory(prefix=f"{model}-build-") as tmp:
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        for name, data in sources.items():
+            (src / name).write_bytes(data)
+        compile_shared_library(src, c_files, Path(tmp) / binary, cc)
+        files[binary] = (Path(tmp) / binary).read_bytes()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / f"{config.identifier}.fmu"
+    write_deterministic_zip(files, fmu)
+    return fmu
+
+
+def build_plant_fmu(out_dir: str | os.PathLike) -> Path:
+    """``out_dir/PSMPlant.fmu``: the plant of :mod:`fgds_fmu.model.plant` as a native FMU."""
+    return build_native_fmu("PSMPlant", out_dir)

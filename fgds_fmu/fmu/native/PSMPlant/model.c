@@ -1,0 +1,254 @@
+/* PSMPlant physics: the C twin of fgds_fmu/model/plant.py (PSMPlant), term by term
+ *
+ *     H(q) q'' + V(q, q') + G(q) + K q + O + tau_stop(q, q') + tau_f(q') + J(q)^T F_e + F~(t) = sat(tau)
+ *
+ * with the same operation order as the scalar hot path PSMPlant._acc and the RK4 of
+ * PSMPlant.step, so that both agree to rounding (tests/fmu check 1e-9 relative).
+ */
+#include <math.h>
+#include <string.h>
+
+#include "fmu_model.h"
+
+/* Soft joint limits (rad, rad, m): Q_MIN/Q_MAX of fgds_fmu/model/kinematics.py (PSM.json). */
+static const double Q_MIN[3] = {-1.588, -0.925025, 0.0};
+static const double Q_MAX[3] = {1.588, 0.925025, 0.240};
+static const double PI = 3.14159265358979323846;
+
+/* ---- Individual terms ---------------------------------------------------------------- */
+
+/* tau_f(q') of joint i: Coulomb tanh + viscous, plus the cable Stribeck and viscous terms
+ * on the insertion (plant.py PSMPlant.friction). */
+static double friction(const ModelData *m, int i, double v) {
+    const PlantTerms *k = &m->terms;
+    double sgn = tanh(v / m->friction.v_smooth[i]);
+    double f = k->coulomb[i] * sgn + k->viscous[i] * v;
+    if (i == 2) {
+        double r = v / m->friction.stribeck_velocity;
+        f += k->stribeck * exp(-(r * r)) * sgn + k->cable_viscous * v;
+    }
+    return f;
+}
+
+/* Penetration into the end stop of joint i (0 inside), rad or m. */
+static double stop_penetration(const ModelData *m, int i, double q) {
+    double lo = m->terms.stop_lo[i], hi = m->terms.stop_hi[i];
+    return q < lo ? q - lo : (q > hi ? q - hi : 0.0);
+}
+
+/* Actuator output: tau clipped to +-effort_max (PSMPlant.saturate). */
+static void saturate(const ModelData *m, const double tau[3], double out[3]) {
+    int i;
+    for (i = 0; i < 3; i++)
+        out[i] = m->effort_limits ? fmin(fmax(tau[i], -m->effort_max[i]), m->effort_max[i]) : tau[i];
+}
+
+/* u = tau_applied - J(q)^T F_e, J the tool-tip Jacobian of p = z3(q1, q2) (q3 - 0.4318 +
+ * tool_offset) (kinematics.py tip_jacobian_fast). */
+static void subtract_contact(const ModelData *m, const double q[3], const double f_e[3], double u[3]) {
+    double c1 = cos(q[0]), s1 = sin(q[0]), c2 = cos(q[1]), s2 = sin(q[1]);
+    double r = q[2] + PSM_INSERTION_OFFSET + m->tool_offset;
+    double j[3][3];
+    int i;
+    j[0][0] = c1 * c2 * r; j[0][1] = -s1 * s2 * r; j[0][2] = s1 * c2;
+    j[1][0] = 0.0;         j[1][1] = -c2 * r;      j[1][2] = -s2;
+    j[2][0] = s1 * c2 * r; j[2][1] = c1 * s2 * r;  j[2][2] = -c1 * c2;
+    for (i = 0; i < 3; i++) u[i] -= j[0][i] * f_e[0] + j[1][i] * f_e[1] + j[2][i] * f_e[2];
+}
+
+/* q'' = f(q, q', u, t) for the effort u the joints receive (PSMPlant._acc). */
+static void acceleration(const ModelData *m, const double q[3], const double qd[3], const double u[3], double t,
+                         double qdd[3]) {
+    const PlantTerms *k = &m->terms;
+    double h[3][3], nle[3], rhs[3];
+    double l00, l10, l20, l11, l21, l22, y0, y1, y2;
+    int i;
+    psm_rigid_body_terms(&k->rigid_body, q, qd, h, nle);
+    for (i = 0; i < 3; i++) {
+        double v = qd[i];
+        double r = u[i] - nle[i] - k->spring_k[i] * q[i] - k->spring_o[i] - friction(m, i, v);
+        if (m->hard_stops) {
+            double pen = stop_penetration(m, i, q[i]);
+            if (pen != 0.0) r -= m->stops.stiffness[i] * pen + m->stops.damping[i] * v;
+        }
+        rhs[i] = r;
+    }
+    if (m->disturbance_amplitude != 0.0)
+        for (i = 0; i < 3; i++) rhs[i] -= k->dist_a[i] * sin(k->dist_w[i] * t + m->disturbance.phase[i]);
+    /* Unrolled Cholesky solve of H q'' = rhs (H is 3x3 symmetric positive definite). */
+    l00 = sqrt(h[0][0]);
+    l10 = h[0][1] / l00;
+    l20 = h[0][2] / l00;
+    l11 = sqrt(h[1][1] - l10 * l10);
+    l21 = (h[1][2] - l20 * l10) / l11;
+    l22 = sqrt(h[2][2] - l20 * l20 - l21 * l21);
+    y0 = rhs[0] / l00;
+    y1 = (rhs[1] - l10 * y0) / l11;
+    y2 = (rhs[2] - l20 * y0 - l21 * y1) / l22;
+    qdd[2] = y2 / l22;
+    qdd[1] = (y1 - l21 * qdd[2]) / l11;
+    qdd[0] = (y0 - l10 * qdd[1] - l20 * qdd[2]) / l00;
+}
+
+/* E_mech (J): kinetic + gravity + springs + end-stop springs (PSMPlant.energy). */
+static double energy(const ModelData *m, const double q[3], const double qd[3]) {
+    const PlantTerms *k = &m->terms;
+    double e = psm_rigid_body_energy(&k->rigid_body, q, qd), springs = 0.0, stops = 0.0;
+    int i;
+    for (i = 0; i < 3; i++) springs += 0.5 * k->spring_k[i] * q[i] * q[i] + k->spring_o[i] * q[i];
+    e += springs;
+    if (m->hard_stops) {
+        for (i = 0; i < 3; i++) {
+            double pen = stop_penetration(m, i, q[i]);
+            stops += 0.5 * m->stops.stiffness[i] * pen * pen;
+        }
+        e += stops;
+    }
+    return e;
+}
+
+/* ---- Hooks of the shared FMI layer ---------------------------------------------------- */
+
+fmi2Status model_validate(ModelInstance *comp) {
+    static const char *const SMOOTH[3] = {"friction.v_smooth[1]", "friction.v_smooth[2]", "friction.v_smooth[3]"};
+    static const char *const EFFORT[3] = {"effort_max[1]", "effort_max[2]", "effort_max[3]"};
+    const ModelData *m = &comp->state.data;
+    int i;
+    /* Strict lower bounds (the table's min is inclusive): PlantParams.__post_init__, plus
+     * the two divisors of the friction law. */
+    if (!(m->mass_scale > 0.0)) {
+        fmu_log(comp, fmi2Error, "fmi2ExitInitializationMode: parameter mass_scale = %g must be > 0", m->mass_scale);
+        return fmi2Error;
+    }
+    for (i = 0; i < 3; i++) {
+        if (!(m->effort_max[i] > 0.0)) {
+            fmu_log(comp, fmi2Error, "fmi2ExitInitializationMode: parameter %s = %g must be > 0", EFFORT[i],
+                    m->effort_max[i]);
+            return fmi2Error;
+        }
+        if (!(m->friction.v_smooth[i] > 0.0)) {
+            fmu_log(comp, fmi2Error, "fmi2ExitInitializationMode: parameter %s = %g must be > 0", SMOOTH[i],
+                    m->friction.v_smooth[i]);
+            return fmi2Error;
+        }
+    }
+    if (!(m->friction.stribeck_velocity > 0.0)) {
+        fmu_log(comp, fmi2Error, "fmi2ExitInitializationMode: parameter friction.stribeck_velocity = %g must be > 0",
+                m->friction.stribeck_velocity);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+void model_initialize(ModelData *m) {
+    PlantTerms *k = &m->terms;
+    double s = m->friction_scale;
+    int i;
+    psm_rigid_body_setup(&k->rigid_body, m->bodies, m->carriage_com, m->counterweight_com, m->mass_scale,
+                         m->counterweight_scale, m->gravity);
+    /* Same products, in the same order, as PSMPlant.__init__. */
+    for (i = 0; i < 3; i++) {
+        k->coulomb[i] = m->friction.coulomb[i] * (s * m->coulomb_scale);
+        k->viscous[i] = m->friction.viscous[i] * (s * m->viscous_scale);
+        k->spring_k[i] = m->springs.stiffness[i] * m->spring_scale;
+        k->spring_o[i] = m->springs.offset[i] * m->spring_scale;
+        k->stop_lo[i] = Q_MIN[i] - m->stops.margin[i];
+        k->stop_hi[i] = Q_MAX[i] + m->stops.margin[i];
+        k->dist_a[i] = m->disturbance.amplitude[i] * m->disturbance_amplitude;
+        k->dist_w[i] = 2 * PI * m->disturbance.frequency[i] * m->disturbance_frequency_scale;
+        m->q[i] = m->q0[i];
+        m->qd[i] = m->qd0[i];
+    }
+    k->stribeck = m->friction.stribeck_force * s * m->cable_friction_scale;
+    k->cable_viscous = m->friction.cable_viscous * s * m->cable_friction_scale;
+}
+
+void model_calculate_outputs(ModelData *m) {
+    double c1 = cos(m->q[0]), s1 = sin(m->q[0]), c2 = cos(m->q[1]), s2 = sin(m->q[1]);
+    double r = m->q[2] + PSM_INSERTION_OFFSET + m->tool_offset;
+    int i;
+    /* p = z3(q1, q2) r (kinematics.py tip_position_fast) */
+    m->x_tip[0] = s1 * c2 * r;
+    m->x_tip[1] = -s2 * r;
+    m->x_tip[2] = -c1 * c2 * r;
+    m->e_mech = energy(m, m->q, m->qd);
+    for (i = 0; i < 3; i++) m->tau_friction[i] = friction(m, i, m->qd[i]);
+    saturate(m, m->tau, m->tau_applied);
+}
+
+/* RK4 with `substeps` equal sub-steps, u held (PSMPlant.step). */
+fmi2Status model_do_step(ModelInstance *comp, double t, double dt) {
+    ModelData *m = &comp->state.data;
+    int n = m->substeps, s, j;
+    double h = dt / n, u[3], x[3], v[3];
+    saturate(m, m->tau, u);
+    subtract_contact(m, m->q, m->f_e, u);
+    memcpy(x, m->q, sizeof x);
+    memcpy(v, m->qd, sizeof v);
+    for (s = 0; s < n; s++) {
+        double ti = t + s * h, a1[3], a2[3], a3[3], a4[3], x2[3], v2[3], x3[3], v3[3], x4[3], v4[3];
+        acceleration(m, x, v, u, ti, a1);
+        for (j = 0; j < 3; j++) {
+            x2[j] = x[j] + 0.5 * h * v[j];
+            v2[j] = v[j] + 0.5 * h * a1[j];
+        }
+        acceleration(m, x2, v2, u, ti + 0.5 * h, a2);
+        for (j = 0; j < 3; j++) {
+            x3[j] = x[j] + 0.5 * h * v2[j];
+            v3[j] = v[j] + 0.5 * h * a2[j];
+        }
+        acceleration(m, x3, v3, u, ti + 0.5 * h, a3);
+        for (j = 0; j < 3; j++) {
+            x4[j] = x[j] + h * v3[j];
+            v4[j] = v[j] + h * a3[j];
+        }
+        acceleration(m, x4, v4, u, ti + h, a4);
+        for (j = 0; j < 3; j++) {
+            x[j] = x[j] + (h / 6.0) * (v[j] + 2 * v2[j] + 2 * v3[j] + v4[j]);
+            v[j] = v[j] + (h / 6.0) * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]);
+        }
+    }
+    for (j = 0; j < 3; j++) {
+        if (!(isfinite(x[j]) && isfinite(v[j]))) {
+            fmu_log(comp, fmi2Error,
+                    "fmi2DoStep: the state became non-finite in the step from t = %.17g s over %g s "
+                    "(q[%d] = %g, qd[%d] = %g); the state at t is kept",
+                    t, dt, j + 1, x[j], j + 1, v[j]);
+            return fmi2Error;
+        }
+    }
+    memcpy(m->q, x, sizeof x);
+    memcpy(m->qd, v, sizeof v);
+    return fmi2OK;
+}
+
+/* ---- Test entry points: the model functions of plant.py, on an initialized instance ---- */
+
+static const ModelData *initialized(void *component) {
+    const ModelInstance *comp = (const ModelInstance *)component;
+    return comp && (comp->state.phase & (PHASE_STEP_COMPLETE | PHASE_TERMINATED)) ? &comp->state.data : NULL;
+}
+
+/* PSMPlant.acceleration(q, qd, tau_applied, t, f_e). Returns 0, or -1 if the instance is
+ * not initialized. */
+FMU_EXPORT int psm_plant_acceleration(void *component, const double q[3], const double qd[3],
+                                      const double tau_applied[3], double t, const double f_e[3], double qdd[3]) {
+    const ModelData *m = initialized(component);
+    double u[3];
+    if (!m) return -1;
+    memcpy(u, tau_applied, sizeof u);
+    subtract_contact(m, q, f_e, u);
+    acceleration(m, q, qd, u, t, qdd);
+    return 0;
+}
+
+/* RigidBodyModel.mass_matrix(q) (row-major 3x3) and nonlinear_effects(q, qd). */
+FMU_EXPORT int psm_plant_rigid_body(void *component, const double q[3], const double qd[3], double h[9],
+                                    double nle[3]) {
+    const ModelData *m = initialized(component);
+    double hm[3][3];
+    if (!m) return -1;
+    psm_rigid_body_terms(&m->terms.rigid_body, q, qd, hm, nle);
+    memcpy(h, hm, sizeof hm);
+    return 0;
+}

@@ -1,0 +1,108 @@
+/* Contract between the shared FMI 2.0 co-simulation layer (fmi2Functions.c) and a model.
+ *
+ * A model directory next to src/ provides:
+ *   config.h  MODEL_IDENTIFIER and the metadata the build tool writes into
+ *             modelDescription.xml, the ModelData struct (one POD holding inputs, state,
+ *             outputs, parameters and derived constants) and MODEL_VARIABLES, the table of
+ *             every FMI variable: value reference = row index, name, causality,
+ *             variability, unit, start, min, max, description, and the ModelData field
+ *             behind it. The layer expands the table into start values, get/set by value
+ *             reference and min/max checks; fgds_fmu/fmu/build.py reads the same rows to
+ *             generate the model description, so there is one source for both.
+ *   model.c   the four model_* hooks declared at the end of this file.
+ * The build tool generates guid.h (MODEL_GUID, a hash of the model description and the
+ * sources), so rebuilding unchanged sources reproduces the same GUID.
+ *
+ * The whole FMU state is one POD (ModelState), which makes fmi2Get/SetFMUstate and
+ * serialization a memcpy (fmi_tooling.md §6(b)).
+ */
+#ifndef FMU_MODEL_H
+#define FMU_MODEL_H
+
+#include <stddef.h>
+
+#include "fmi2Functions.h"
+#include "config.h"
+
+/* Extra exported symbols of a model (e.g. test entry points); everything else stays hidden
+ * under -fvisibility=hidden. The fmi2* functions are exported by fmi2Functions.h. */
+#if defined _WIN32 || defined __CYGWIN__
+#define FMU_EXPORT __declspec(dllexport)
+#elif defined __GNUC__
+#define FMU_EXPORT __attribute__((visibility("default")))
+#else
+#define FMU_EXPORT
+#endif
+
+#if defined __GNUC__
+#define FMU_PRINTF(fmt, args) __attribute__((format(printf, fmt, args)))
+#else
+#define FMU_PRINTF(fmt, args)
+#endif
+
+/* FMI 2.0 co-simulation states (FMI 2.0.4 §4.2.4) that this layer can reach: it never
+ * returns fmi2Pending or fmi2Discard from fmi2DoStep, so stepInProgress, stepFailed and
+ * stepCanceled do not occur. Bit flags, so a function's allowed states form a mask. */
+typedef enum {
+    PHASE_INSTANTIATED = 1 << 0,
+    PHASE_INITIALIZATION = 1 << 1,
+    PHASE_STEP_COMPLETE = 1 << 2,
+    PHASE_TERMINATED = 1 << 3,
+    PHASE_ERROR = 1 << 4
+} Phase;
+
+/* Everything fmi2GetFMUstate saves. */
+typedef struct {
+    Phase phase;
+    double time;                  /* s, the communication point the FMU is at */
+    double last_successful_time;  /* s, for fmi2GetRealStatus(fmi2LastSuccessfulTime) */
+    fmi2Boolean stop_time_defined;
+    double stop_time;             /* s */
+    fmi2Boolean outputs_stale;    /* a set or a step happened since outputs were computed */
+    ModelData data;
+} ModelState;
+
+/* Log categories, declared in modelDescription.xml by the build tool in this order. */
+enum {
+    LOG_EVENTS = 1u << 0,
+    LOG_STATUS_WARNING = 1u << 1,
+    LOG_STATUS_DISCARD = 1u << 2,
+    LOG_STATUS_ERROR = 1u << 3
+};
+
+typedef struct {
+    ModelState state;
+    char *instance_name;
+    char *resource_path;  /* decoded local path of the resources/ folder, or NULL */
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocate_memory;
+    fmi2CallbackFreeMemory free_memory;
+    fmi2ComponentEnvironment environment;
+    unsigned log_categories;  /* LOG_* flags currently enabled */
+} ModelInstance;
+
+/* Log through the importer's callback; the category follows the status (fmi2OK ->
+ * logEvents, fmi2Warning -> logStatusWarning, ...). Messages in a disabled category are
+ * dropped. */
+void fmu_log(const ModelInstance *comp, fmi2Status status, const char *format, ...) FMU_PRINTF(3, 4);
+
+/* ---- Hooks implemented by every model (model.c) ------------------------------------- */
+
+/* At fmi2ExitInitializationMode, after the layer has checked every parameter against the
+ * min/max of MODEL_VARIABLES: checks the table cannot express (strict bounds, relations).
+ * Logs the offending variable by name and returns fmi2Error, or returns fmi2OK. */
+fmi2Status model_validate(ModelInstance *comp);
+
+/* Derived constants and the initial state from the parameters. Called at
+ * fmi2ExitInitializationMode and, before initialization is complete, whenever outputs are
+ * read, so it must not fail on unvalidated parameters (plain arithmetic only). */
+void model_initialize(ModelData *m);
+
+/* Outputs from the current state, inputs and parameters, before any get after a change. */
+void model_calculate_outputs(ModelData *m);
+
+/* Advance the state from t to t + h (h > 0, t the FMU time, both checked by the layer).
+ * On fmi2Error the model must leave the state as it was. */
+fmi2Status model_do_step(ModelInstance *comp, double t, double h);
+
+#endif
