@@ -81,6 +81,61 @@ def cmd_table2(args) -> int:
     return 0
 
 
+def cmd_build_fmus(args) -> int:
+    from .cosim.release import build_all
+
+    for path in build_all(args.out_dir):
+        print(f"built {path}")
+    return 0
+
+
+def cmd_cosim(args) -> int:
+    from pathlib import Path
+
+    from .cosim.closed_loop import FMU_DIR, as_sim_result, psm_system, record_closed_loop
+    from .model.kinematics import TOOL_OFFSET_DEFAULT
+    from .trajectory import SinusoidTrajectory
+
+    if args.ssp and (args.controller or args.plant):
+        raise ValueError("give either --ssp or --controller/--plant, not both")
+    if args.ssp:
+        from .cosim import CoSimulation
+
+        sim = CoSimulation.from_ssp(args.ssp, record="none")
+        source = args.ssp
+    else:
+        if not (args.controller and args.plant):
+            raise ValueError("give --ssp FILE, or --controller FMU and --plant FMU")
+        q0 = SinusoidTrajectory().sample(0.0)[0]
+        sim = psm_system(Path(args.controller), Path(args.plant), Path(args.trajectory or FMU_DIR / "Trajectory.fmu"),
+                         plant_params={f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)},
+                         controller_params={"period": args.step})
+        source = f"{args.controller} + {args.plant}"
+    loop = {"trajectory", "controller", "plant"} <= set(sim.components)
+    if loop and args.ssp:
+        record_closed_loop(sim)
+    elif args.ssp:
+        sim.record_connected()
+    raw = sim.run(stop_time=args.stop_time, step=args.step)
+    result = as_sim_result(raw, Path(sim.components["controller"].path).stem, TOOL_OFFSET_DEFAULT) if loop else raw
+    line = f"co-simulated {source}: {len(raw.data)} steps of {args.step * 1e3:g} ms, order {' -> '.join(raw.meta['order'])}"
+    if loop:
+        rms = result.rms_tip_error()
+        line += f"; RMS tip error X/Y/Z = {rms[0]:.5f} {rms[1]:.5f} {rms[2]:.5f} m"
+    print(line)
+    if args.out:
+        result.write_csv(args.out)
+        print(f"wrote {args.out}")
+    if args.plot:
+        if not loop:
+            raise ValueError("--plot needs a trajectory/controller/plant system")
+        from .plotting import plot_run
+
+        plot_run(result, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="fgds", description="Fuzzy Gain Dynamic Surface control of the da Vinci PSM (joints 1-3).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -103,6 +158,23 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--duration", type=_positive_float, default=10.0, help="s (default 10)")
     t.add_argument("--json", action="store_true", help="print JSON instead of a table")
     t.set_defaults(func=cmd_table2)
+
+    c = sub.add_parser("cosim", help="co-simulate the FMUs (an SSP, or controller + plant FMUs) with our master",
+                       description="Fixed-step Gauss-Seidel co-simulation on fmpy. Results as CSV with units.")
+    c.add_argument("--ssp", help="an SSP 1.0 file, e.g. fmus/PSM_FGDS.ssp")
+    c.add_argument("--controller", help="a controller FMU (with --plant)")
+    c.add_argument("--plant", help="a plant FMU (with --controller)")
+    c.add_argument("--trajectory", help="a trajectory FMU (default fmus/Trajectory.fmu)")
+    c.add_argument("--stop-time", type=_positive_float, default=10.0, help="s (default 10)")
+    c.add_argument("--step", type=_positive_float, default=1e-3, help="communication step, s (default 0.001)")
+    c.add_argument("--out", help="write the recorded variables as CSV (header: name [unit])")
+    c.add_argument("--plot", help="write a figure of the closed loop")
+    c.set_defaults(func=cmd_cosim)
+
+    b = sub.add_parser("build-fmus", help="rebuild every FMU and SSP from the sources",
+                       description="Build PSMPlant, Trajectory, the controller FMUs and the SSP files.")
+    b.add_argument("--out-dir", default=None, help="default: fmus/ of this checkout")
+    b.set_defaults(func=cmd_build_fmus)
     return p
 
 
@@ -111,7 +183,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:  # CoSimError is a RuntimeError
         print(f"fgds {args.command}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -1,12 +1,10 @@
-"""Build the native FMUs into fmus/ at the repository root (committed, checked by tests/fmu).
+"""Rebuild every FMU and SSP into fmus/ at the repository root (committed; tests/fmu and
+tests/cosim check that the committed files are what the sources build).
 
-    python tools/build_fmus.py
+    python tools/build_fmus.py        # same as: fgds build-fmus
 """
-from pathlib import Path
-
-from fgds_fmu.fmu.build import build_plant_fmu
-
-FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
+from fgds_fmu.cosim.release import build_all
 
 if __name__ == "__main__":
-    print(build_plant_fmu(FMU_DIR))
+    for path in build_all():
+        print(path)

@@ -19,7 +19,7 @@ from .master import CoSimError, CoSimulation
 
 FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
 CONTROLLER_FMUS = {"fgds": "FGDSController.fmu", "ctm": "CTMController.fmu", "pid": "PIDController.fmu"}
-DIAGNOSTICS = {"fgds": ("K1", "K2", "S1", "S2"), "ctm": (), "pid": ()}
+DIAGNOSTICS = ("K1", "K2", "S1", "S2")  # recorded when the controller FMU has them
 #: PlantParams fields with a scalar FMU parameter of the same name.
 PLANT_SCALARS = ("mass_scale", "counterweight_scale", "friction_scale", "coulomb_scale", "viscous_scale",
                  "cable_friction_scale", "spring_scale", "hard_stops", "disturbance_amplitude",
@@ -75,16 +75,23 @@ def trajectory_parameters(trajectory: dict | None) -> dict:
     return params
 
 
-def psm_system(controller: str = "fgds", plant_params: dict | None = None, trajectory_params: dict | None = None,
-               controller_params: dict | None = None, fmu_dir=FMU_DIR) -> CoSimulation:
-    """Trajectory → controller ↔ plant on a master, with everything of interest recorded."""
+def controller_fmu_path(controller: str, fmu_dir=FMU_DIR) -> Path:
+    """The shipped controller FMU of a law ('fgds', 'ctm', 'pid')."""
     if controller not in CONTROLLER_FMUS:
         raise CoSimError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLER_FMUS)}")
-    fmu_dir = Path(fmu_dir)
+    return Path(fmu_dir) / CONTROLLER_FMUS[controller]
+
+
+def psm_system(controller_fmu, plant_fmu=FMU_DIR / "PSMPlant.fmu", trajectory_fmu=FMU_DIR / "Trajectory.fmu",
+               plant_params: dict | None = None, trajectory_params: dict | None = None,
+               controller_params: dict | None = None) -> CoSimulation:
+    """Trajectory → controller ↔ plant on a master, every input connected (F_e from the
+    trajectory's constant force) and everything of interest recorded, including the
+    controller's diagnostics (K1, K2, S1, S2) when its FMU has them."""
     sim = CoSimulation()
-    sim.add_fmu("trajectory", fmu_dir / "Trajectory.fmu", trajectory_params)
-    sim.add_fmu("controller", fmu_dir / CONTROLLER_FMUS[controller], controller_params)
-    sim.add_fmu("plant", fmu_dir / "PSMPlant.fmu", plant_params)
+    sim.add_fmu("trajectory", trajectory_fmu, trajectory_params)
+    sim.add_fmu("controller", controller_fmu, controller_params)
+    sim.add_fmu("plant", plant_fmu, plant_params)
     for name in ("q_ref", "qd_ref", "qdd_ref"):
         for v in _joint(name):
             sim.connect(f"trajectory.{v}", f"controller.{v}")
@@ -95,6 +102,12 @@ def psm_system(controller: str = "fgds", plant_params: dict | None = None, traje
         sim.connect(f"controller.tau[{i}]", f"plant.tau[{i}]")
         sim.connect(f"trajectory.F_e[{i}]", f"controller.F_e[{i}]")
         sim.connect(f"trajectory.F_e[{i}]", f"plant.F_e[{i}]")
+    record_closed_loop(sim)
+    return sim
+
+
+def record_closed_loop(sim: CoSimulation) -> None:
+    """Record what :func:`as_sim_result` needs from a trajectory/controller/plant system."""
     for name in ("q_ref", "qd_ref", "qdd_ref"):
         for v in _joint(name):
             sim.record(f"trajectory.{v}")
@@ -107,10 +120,14 @@ def psm_system(controller: str = "fgds", plant_params: dict | None = None, traje
         for v in _joint(name):
             sim.record(f"plant.{v}")
     sim.record("plant.E_mech")
-    for name in DIAGNOSTICS[controller]:
+    for name in diagnostics_of(sim):
         for v in _joint(name):
             sim.record(f"controller.{v}")
-    return sim
+
+
+def diagnostics_of(sim: CoSimulation) -> list[str]:
+    variables = sim.components["controller"].variables
+    return [n for n in DIAGNOSTICS if f"{n}[1]" in variables]
 
 
 def as_sim_result(raw: SimResult, controller: str, tool_offset: float) -> SimResult:
@@ -122,7 +139,7 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float) -> SimRes
                        ("x_tip", "plant")):
         for v in _joint(name):
             source[v] = f"{comp}.{v}"
-    extra = [v for name in DIAGNOSTICS[controller] for v in _joint(name)]
+    extra = [v for name in DIAGNOSTICS for v in _joint(name) if f"controller.{v}" in d.dtype.names]
     names = [n for n, _ in BASE_FIELDS] + extra
     data = np.zeros(len(d), dtype=[(n, float) for n in names])
     for n in names:
@@ -155,7 +172,9 @@ def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = No
                                      if k in ("center", "amplitude", "frequency", "phase")}))
     q_start = py_traj.sample(0.0)[0] if q0 is None else np.asarray(q0, dtype=float)
     pp = plant_parameters(plant, q_start, np.zeros(3) if qd0 is None else qd0)
-    sim = psm_system(controller, pp, trajectory_parameters(trajectory), {"period": period}, fmu_dir)
+    fmu_dir = Path(fmu_dir)
+    sim = psm_system(controller_fmu_path(controller, fmu_dir), fmu_dir / "PSMPlant.fmu", fmu_dir / "Trajectory.fmu",
+                     pp, trajectory_parameters(trajectory), {"period": period})
     raw = sim.run(stop_time=duration, step=period)
     tool = float(pp.get("tool_offset", PlantParams().tool_offset))
     return as_sim_result(raw, controller, tool)

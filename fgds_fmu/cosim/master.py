@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
@@ -73,6 +74,29 @@ class CoSimulation:
         self.components: dict[str, _Component] = {}
         self.connections: list[tuple[str, str, str, str]] = []
         self.recorded: list[tuple[str, str]] = []
+        self._ssp = None  # the extracted SSP this system came from, if any
+
+    @classmethod
+    def from_ssp(cls, path, record: str = "connected") -> "CoSimulation":
+        """The system of an SSP 1.0 file: its FMUs with the SSD's parameter values, its
+        connections, and every connected output recorded (``record="connected"``) or none
+        (``record="none"``). The extracted files live until :meth:`close`."""
+        from .ssp import read_ssp
+
+        system = read_ssp(path)
+        sim = cls()
+        sim._ssp = system
+        try:
+            for comp in system.components:
+                sim.add_fmu(comp.name, comp.fmu, comp.parameters)
+            for se, sc, ee, ec in system.connections:
+                sim.connect(f"{se}.{sc}", f"{ee}.{ec}")
+            if record == "connected":
+                sim.record_connected()
+        except Exception:
+            system.close()
+            raise
+        return sim
 
     # -- set-up -------------------------------------------------------------------------
     def add_fmu(self, name: str, path, parameters: dict | None = None) -> None:
@@ -121,6 +145,12 @@ class CoSimulation:
     def record(self, ref: str) -> None:
         """Record output ``comp.var`` in the result."""
         self.recorded.append(self._var(ref, ("output",)))
+
+    def record_connected(self) -> None:
+        """Record every output that feeds a connection (once each)."""
+        for key in dict.fromkeys((c[0], c[1]) for c in self.connections):
+            if key not in self.recorded:
+                self.recorded.append(key)
 
     def unconnected_inputs(self) -> list[str]:
         connected = {(c[2], c[3]) for c in self.connections}
@@ -209,29 +239,28 @@ class CoSimulation:
             rec_after[name] = np.array([i for i, v in cols if v in ft], dtype=int)
         out = np.empty((n, len(self.recorded)))
         dbl_p = ctypes.POINTER(ctypes.c_double)
-        for k in range(n):
-            t = t0 + k * h
-            row = out[k]
-            for name in order:
-                comp = self.components[name]
-                sl = comp.slave
-                if len(comp.in_vrs):
-                    vals = values[comp.in_src]
-                    status = sl.fmi2SetReal(sl.component, comp.in_vrs, len(comp.in_vrs), vals.ctypes.data_as(dbl_p))
-                    if status > 1:
-                        raise CoSimError(f"{name}: fmi2SetReal at t={t:.9g} returned {FMI2_STATUS[status]} "
-                                         f"({self._errors(comp)})")
-                cols = rec_before[name]
-                if len(cols):
-                    row[cols] = values[rec_slots[cols]]
-                status = sl.fmi2DoStep(sl.component, t, h, 1)
-                if status > 1:
-                    raise CoSimError(f"{name}: fmi2DoStep at t={t:.9g} returned {FMI2_STATUS[status]} "
-                                     f"({self._errors(comp)})")
-                self._get_outputs(comp, values)
-                cols = rec_after[name]
-                if len(cols):
-                    row[cols] = values[rec_slots[cols]]
+        name, t = order[0], t0
+        try:  # fmpy raises FMICallException for any status above fmi2Warning
+            for k in range(n):
+                t = t0 + k * h
+                row = out[k]
+                for name in order:
+                    comp = self.components[name]
+                    sl = comp.slave
+                    if len(comp.in_vrs):
+                        vals = values[comp.in_src]
+                        sl.fmi2SetReal(sl.component, comp.in_vrs, len(comp.in_vrs), vals.ctypes.data_as(dbl_p))
+                    cols = rec_before[name]
+                    if len(cols):
+                        row[cols] = values[rec_slots[cols]]
+                    sl.fmi2DoStep(sl.component, t, h, 1)
+                    self._get_outputs(comp, values)
+                    cols = rec_after[name]
+                    if len(cols):
+                        row[cols] = values[rec_slots[cols]]
+        except FMICallException as exc:
+            raise CoSimError(f"component {name!r} at t = {t:.9g} s: {exc} ({self._errors(self.components[name])})"
+                             ) from None
         names = ["time"] + [f"{c}.{v}" for c, v in self.recorded]
         data = np.zeros(n, dtype=[(nm, float) for nm in names])
         data["time"] = t0 + np.arange(n) * h
@@ -247,10 +276,8 @@ class CoSimulation:
         if not len(comp.out_vrs):
             return
         sl = comp.slave
-        status = sl.fmi2GetReal(sl.component, comp.out_vrs, len(comp.out_vrs),
-                                comp.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        if status > 1:
-            raise CoSimError(f"{comp.name}: fmi2GetReal returned {FMI2_STATUS[status]} ({self._errors(comp)})")
+        sl.fmi2GetReal(sl.component, comp.out_vrs, len(comp.out_vrs),
+                       comp.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
         values[comp.out_slots] = comp.out_buf
 
     def close(self) -> None:
@@ -265,6 +292,9 @@ class CoSimulation:
             if comp.unzipdir:
                 shutil.rmtree(comp.unzipdir, ignore_errors=True)
                 comp.unzipdir = None
+        if self._ssp is not None:
+            self._ssp.close()
+            self._ssp = None
 
 
 

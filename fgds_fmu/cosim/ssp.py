@@ -16,12 +16,13 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 
 from fmpy import read_model_description
 
+from ..fmu.build import write_deterministic_zip
+
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
-FIXED_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 @dataclass
@@ -84,12 +85,7 @@ def write_ssp(path, name: str, components: list[SspComponent], connections, stop
     entries = {"SystemStructure.ssd": ssd}
     for comp in components:
         entries[f"resources/{comp.fmu.name}"] = Path(comp.fmu).read_bytes()
-    with zipfile.ZipFile(path, "w") as z:
-        for arc in sorted(entries):
-            info = zipfile.ZipInfo(arc, FIXED_TIME)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            z.writestr(info, entries[arc])
+    write_deterministic_zip(entries, path)
     return path
 
 

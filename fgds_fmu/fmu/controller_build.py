@@ -22,11 +22,12 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from .build import write_deterministic_zip
+
 PACKAGE = Path(__file__).resolve().parents[1]  # .../fgds_fmu
 #: What the controller FMU needs from the package (files or folders, relative to it).
 BUNDLED = ("__init__.py", "control", "model", "fmu/__init__.py", "fmu/controller_slave.py", "fmu/units.py")
 MODEL_NAMES = {"fgds": "FGDSController", "ctm": "CTMController", "pid": "PIDController"}
-FIXED_TIME = (1980, 1, 1, 0, 0, 0)
 
 
 def _stage_package(dest: Path) -> Path:
@@ -61,18 +62,6 @@ def _documentation(dest: Path, law: str) -> Path:
     return doc
 
 
-def deterministic_zip(src: Path, dest: Path) -> None:
-    """Rewrite the zip ``src`` as ``dest`` with sorted entries, fixed dates and modes."""
-    with zipfile.ZipFile(src) as zin:
-        entries = sorted((i.filename, zin.read(i)) for i in zin.infolist() if not i.is_dir())
-    with zipfile.ZipFile(dest, "w") as zout:
-        for name, data in entries:
-            info = zipfile.ZipInfo(name, FIXED_TIME)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            zout.writestr(info, data)
-
-
 def build_controller_fmu(law: str, out_dir) -> Path:
     """Build the controller FMU of ``law`` ('fgds', 'ctm', 'pid') into ``out_dir``."""
     from pythonfmu.builder import FmuBuilder
@@ -98,6 +87,8 @@ def build_controller_fmu(law: str, out_dir) -> Path:
             script, dest=tmp / "out", project_files=[package], documentation_folder=_documentation(tmp, law),
             needsExecutionTool=True, canHandleVariableCommunicationStepSize=False,
             canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        with zipfile.ZipFile(raw) as z:
+            files = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
         target = out_dir / f"{model}.fmu"
-        deterministic_zip(Path(raw), target)
+        write_deterministic_zip(files, target)
     return target

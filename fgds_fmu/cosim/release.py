@@ -1,0 +1,47 @@
+"""Build everything shipped in ``fmus/``: the native plant and trajectory FMUs, the
+controller FMUs and the SSP system files of the closed loop (``fgds build-fmus``).
+
+The SSPs wire Trajectory → controller ↔ plant exactly as :func:`.closed_loop.psm_system`
+does and set, in the SSD, what makes the run the default scenario: the plant starts on the
+reference at t = 0, the controller's period is the communication step.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..fmu.build import build_native_fmu
+from ..fmu.controller_build import MODEL_NAMES, build_controller_fmu
+from ..trajectory import SinusoidTrajectory
+from .closed_loop import CONTROLLER_FMUS, FMU_DIR, psm_system
+from .ssp import SspComponent, write_ssp
+
+#: SSP file → controller law
+SYSTEMS = {"PSM_FGDS.ssp": "fgds", "PSM_CTM.ssp": "ctm"}
+STEP = 1e-3  # s
+STOP_TIME = 10.0  # s
+
+
+def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
+    """One closed-loop SSP for ``law`` from the FMUs in ``fmu_dir``."""
+    fmu_dir = Path(fmu_dir)
+    q0 = SinusoidTrajectory().sample(0.0)[0]
+    params = {
+        "trajectory": {"kind": 1},
+        "controller": {"period": STEP},
+        "plant": {**{f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)},
+                  **{f"qd0[{i + 1}]": 0.0 for i in range(3)}},
+    }
+    files = {"trajectory": "Trajectory.fmu", "controller": CONTROLLER_FMUS[law], "plant": "PSMPlant.fmu"}
+    sim = psm_system(fmu_dir / files["controller"], fmu_dir / files["plant"], fmu_dir / files["trajectory"])
+    components = [SspComponent(name, fmu_dir / files[name], params[name]) for name in ("trajectory", "controller",
+                                                                                        "plant")]
+    return write_ssp(path, Path(path).stem, components, sim.connections, STOP_TIME, STEP)
+
+
+def build_all(out_dir=None) -> list[Path]:
+    """Rebuild every FMU and SSP into ``out_dir`` (default: fmus/); returns the paths written."""
+    out = Path(out_dir) if out_dir is not None else FMU_DIR
+    paths = [build_native_fmu("PSMPlant", out), build_native_fmu("Trajectory", out)]
+    paths += [build_controller_fmu(law, out) for law in MODEL_NAMES]
+    paths += [build_ssp(out / name, law, out) for name, law in SYSTEMS.items()]
+    return paths
