@@ -35,7 +35,7 @@ from .parameters import (
     InertialParams,
     SpringParams,
 )
-from .rigid_body import RigidBodyModel
+from .rigid_body import RigidBodyModel, solve_spd3
 
 
 @dataclass(frozen=True)
@@ -193,19 +193,7 @@ class PSMPlant:
         if p.disturbance_amplitude:
             for i in range(3):
                 rhs[i] -= self._dist_a_l[i] * math.sin(self._dist_w_l[i] * t + self._dist_phi_l[i])
-        # Unrolled Cholesky solve of H·q̈ = rhs (H is 3x3 SPD).
-        l00 = math.sqrt(h00)
-        l10, l20 = h01 / l00, h02 / l00
-        l11 = math.sqrt(h11 - l10 * l10)
-        l21 = (h12 - l20 * l10) / l11
-        l22 = math.sqrt(h22 - l20 * l20 - l21 * l21)
-        y0 = rhs[0] / l00
-        y1 = (rhs[1] - l10 * y0) / l11
-        y2 = (rhs[2] - l20 * y0 - l21 * y1) / l22
-        a2 = y2 / l22
-        a1 = (y1 - l21 * a2) / l11
-        a0 = (y0 - l10 * a1 - l20 * a2) / l00
-        return [a0, a1, a2]
+        return list(solve_spd3(h00, h01, h02, h11, h12, h22, rhs[0], rhs[1], rhs[2]))  # H·q̈ = rhs
 
     def step(self, q, qd, tau, t: float, dt: float, f_e=None):
         """Advance (q, q̇) from t to t + dt under the commanded effort τ held constant.

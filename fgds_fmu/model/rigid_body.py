@@ -135,19 +135,24 @@ class RigidBodyModel:
         return float(pin.computePotentialEnergy(self.model, self.data, qf))
 
 
-def _solve_spd3(h: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve h·x = b for a 3x3 symmetric positive definite h by an unrolled Cholesky
-    factorisation (several times cheaper than numpy.linalg.solve at this size)."""
-    l00 = math.sqrt(h[0, 0])
-    l10 = h[1, 0] / l00
-    l20 = h[2, 0] / l00
-    l11 = math.sqrt(h[1, 1] - l10 * l10)
-    l21 = (h[2, 1] - l20 * l10) / l11
-    l22 = math.sqrt(h[2, 2] - l20 * l20 - l21 * l21)
-    y0 = b[0] / l00
-    y1 = (b[1] - l10 * y0) / l11
-    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+def solve_spd3(h00, h01, h02, h11, h12, h22, b0, b1, b2) -> tuple[float, float, float]:
+    """Solve H·x = b for a 3x3 symmetric positive definite H (upper triangle given) by an
+    unrolled Cholesky factorisation, on floats: several times cheaper than
+    numpy.linalg.solve at this size. The C plant repeats these operations in this order."""
+    l00 = math.sqrt(h00)
+    l10, l20 = h01 / l00, h02 / l00
+    l11 = math.sqrt(h11 - l10 * l10)
+    l21 = (h12 - l20 * l10) / l11
+    l22 = math.sqrt(h22 - l20 * l20 - l21 * l21)
+    y0 = b0 / l00
+    y1 = (b1 - l10 * y0) / l11
+    y2 = (b2 - l20 * y0 - l21 * y1) / l22
     x2 = y2 / l22
     x1 = (y1 - l21 * x2) / l11
     x0 = (y0 - l10 * x1 - l20 * x2) / l00
-    return np.array([x0, x1, x2])
+    return x0, x1, x2
+
+
+def _solve_spd3(h: np.ndarray, b) -> np.ndarray:
+    """:func:`solve_spd3` for a 3x3 array and a 3-vector."""
+    return np.array(solve_spd3(h[0, 0], h[0, 1], h[0, 2], h[1, 1], h[1, 2], h[2, 2], b[0], b[1], b[2]))
