@@ -126,10 +126,19 @@ class ControllerSlave(Fmi2Slave):
                        Fmi2Initial.exact)
         self._controller = None
         self._error: str | None = None
+        self._initialized = False
 
     def _register(self, name, unit, description, store, index, causality, variability, initial):
         def setter(v, store=store, index=index):
-            store[index] = float(v)  # validated in exit_initialization_mode / do_step
+            # FMI 2.0: outputs are never set, fixed parameters only before initialization is
+            # complete. pythonfmu has no state machine and cannot return an error status
+            # from a setter, so a forbidden set is refused and the instance stops stepping.
+            if causality == Fmi2Causality.output:
+                self._fail(f"output {name} cannot be set")
+            elif causality == Fmi2Causality.parameter and self._initialized:
+                self._fail(f"parameter {name} is fixed: it cannot be set after initialization")
+            else:
+                store[index] = float(v)  # validated in exit_initialization_mode / do_step
 
         self.register_variable(Real(name, causality=causality, variability=variability, initial=initial,
                                     description=description, getter=lambda: store[index], setter=setter))
@@ -156,6 +165,7 @@ class ControllerSlave(Fmi2Slave):
 
     # -- life cycle ----------------------------------------------------------------------
     def exit_initialization_mode(self):
+        self._initialized = True
         self._build_controller()
 
     def _build_controller(self):
@@ -179,6 +189,8 @@ class ControllerSlave(Fmi2Slave):
                  Fmi2Status.error)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._error is None and not self._initialized:
+            self._fail("doStep called before initialization was completed (fmi2ExitInitializationMode)")
         if self._error is not None:
             self.log(f"{self.instance_name}: step at t={current_time:.9g} refused: {self._error}", Fmi2Status.error)
             return False
@@ -200,13 +212,15 @@ class ControllerSlave(Fmi2Slave):
 
     # -- FMU state: registered variables + the controller's hidden state -----------------
     def _get_fmu_state(self):
-        return {"inputs": {k: list(v) for k, v in self._in.items()},
+        return {"initialized": self._initialized,
+                "inputs": {k: list(v) for k, v in self._in.items()},
                 "outputs": {k: list(v) for k, v in self._out.items()},
                 "params": {k: list(v) for k, v in self._par.items()},
                 "controller": None if self._controller is None else self._controller.get_state(),
                 "error": self._error}
 
     def _set_fmu_state(self, state):
+        self._initialized = state["initialized"]
         for group, store in (("inputs", self._in), ("outputs", self._out), ("params", self._par)):
             for k, v in state[group].items():
                 store[k][:] = v

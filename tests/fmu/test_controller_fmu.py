@@ -163,6 +163,37 @@ def test_bad_parameters_are_refused_at_the_first_step(params, words):
     fmu.free()
 
 
+def test_wrong_call_order_is_refused_with_a_log_line():
+    # doStep before fmi2ExitInitializationMode
+    path = FMUS / "FGDSController.fmu"
+    md = read_model_description(str(path))
+    log = []
+    s = open_slave(md, extract(str(path), unzipdir=tempfile.mkdtemp()), "early", log)
+    s.setupExperiment(startTime=0.0)
+    with pytest.raises(Exception, match="discard"):
+        s.doStep(0.0, 1e-3)
+    assert any(st == "Error" and "before initialization" in m for st, _, m in log), log
+    close_slave(s)
+    # a fixed parameter set after initialization, an output set at all
+    for name, words in (("tau2", "cannot be set after initialization"), ("tau[1]", "output tau[1] cannot be set")):
+        fmu = Controller("fgds")
+        fmu.slave.setReal([fmu.vr[name]], [0.01])
+        with pytest.raises(Exception, match="discard"):
+            fmu.step(0.0, np.zeros(18))
+        assert any(st == "Error" and words in m for st, _, m in fmu.log), fmu.log
+        fmu.free()
+
+
+def test_inf_input_is_refused():
+    fmu = Controller("ctm")
+    x = np.zeros(18)
+    x[0] = np.inf
+    with pytest.raises(Exception, match="discard"):
+        fmu.step(0.0, x)
+    assert any(st == "Error" and "finite" in m for st, _, m in fmu.log)
+    fmu.free()
+
+
 def test_two_controller_fmus_and_the_plant_in_one_process():
     fg, ct = Controller("fgds", "a"), Controller("ctm", "b")
     x = np.concatenate([[0.1, 0.0, 0.1], np.zeros(6), [0.11, 0.0, 0.1], np.zeros(6)])

@@ -74,3 +74,14 @@ def test_bad_parameters_are_refused_with_a_log_line(params, words):
     out, log = run(params, 0.01)
     assert out is None
     assert any(s == "Error" and words in m for s, _, m in log), log
+
+
+def test_wrong_call_order_is_refused_with_a_log_line():
+    md = read_model_description(str(FMU))
+    log = []
+    slave = open_slave(md, extract(str(FMU), unzipdir=tempfile.mkdtemp()), "early", log)
+    slave.setupExperiment(startTime=0.0)
+    with pytest.raises(Exception, match="error"):
+        slave.doStep(0.0, 1e-3)
+    assert any(s == "Error" and "fmi2DoStep" in m for s, _, m in log), log
+    close_slave(slave)
