@@ -22,6 +22,11 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+# Imported here, at import time: a pythonfmu FMU instantiated in this process puts its
+# resources/ (with a copy of pythonfmu's .py files but no binaries) first on sys.path,
+# and a later first import of pythonfmu would pick that copy up.
+from pythonfmu.builder import FmuBuilder
+
 from .build import write_deterministic_zip
 
 PACKAGE = Path(__file__).resolve().parents[1]  # .../fgds_fmu
@@ -64,8 +69,6 @@ def _documentation(dest: Path, law: str) -> Path:
 
 def build_controller_fmu(law: str, out_dir) -> Path:
     """Build the controller FMU of ``law`` ('fgds', 'ctm', 'pid') into ``out_dir``."""
-    from pythonfmu.builder import FmuBuilder
-
     try:
         model = MODEL_NAMES[law]
     except KeyError:

@@ -33,9 +33,8 @@ def test_table2_conclusion_holds_through_the_fmus(runs):
 
 
 @pytest.mark.parametrize("name", sorted(SYSTEMS))
-def test_committed_ssp_is_what_the_fmus_build(name, tmp_path):
-    built = build_ssp(tmp_path / name, SYSTEMS[name], FMU_DIR)
-    assert built.read_bytes() == (FMU_DIR / name).read_bytes(), f"fmus/{name} is stale: run fgds build-fmus"
+def test_committed_ssp_is_what_the_fmus_build(name, tmp_path, assert_same_archive):
+    assert_same_archive(build_ssp(tmp_path / name, SYSTEMS[name], FMU_DIR), FMU_DIR / name, f"fmus/{name}")
 
 
 def test_ssp_runs_the_same_system_as_the_wired_master():

@@ -54,11 +54,9 @@ def test_fmpy_validate_reports_no_problem(law):
 
 
 @pytest.mark.parametrize("law", LAWS)
-def test_committed_fmu_is_what_the_sources_build(law, tmp_path):
+def test_committed_fmu_is_what_the_sources_build(law, tmp_path, assert_same_archive):
     built = build_controller_fmu(law, tmp_path)
-    committed = FMUS / built.name
-    assert built.read_bytes() == committed.read_bytes(), (
-        f"{committed.name} is stale: run `fgds build-fmus` (or tools/build_fmus.py) and commit fmus/")
+    assert_same_archive(built, FMUS / built.name, f"fmus/{built.name}")
 
 
 def test_variable_contract_names_units_and_start_values():

@@ -24,10 +24,8 @@ def test_fmpy_validate_finds_no_problem(plant_fmu):
     assert validate_fmu(str(plant_fmu)) == []
 
 
-def test_committed_fmu_is_what_the_sources_build(plant_fmu, tmp_path):
-    rebuilt = build_plant_fmu(tmp_path)
-    assert rebuilt.read_bytes() == plant_fmu.read_bytes(), (
-        "fmus/PSMPlant.fmu is stale: rebuild it with 'python tools/build_fmus.py'")
+def test_committed_fmu_is_what_the_sources_build(plant_fmu, tmp_path, assert_same_archive):
+    assert_same_archive(build_plant_fmu(tmp_path), plant_fmu, "fmus/PSMPlant.fmu")
 
 
 def test_zip_is_deterministic_and_carries_the_sources(plant_fmu, unzipdir):

@@ -41,9 +41,9 @@ def expected(traj, t_end, h=1e-3):
     return np.array([np.concatenate(traj.sample(k * h)) for k in range(int(round(t_end / h)) + 1)])
 
 
-def test_validates_and_matches_its_sources(tmp_path):
+def test_validates_and_matches_its_sources(tmp_path, assert_same_archive):
     assert validate_fmu(str(FMU)) == []
-    assert build_native_fmu("Trajectory", tmp_path).read_bytes() == FMU.read_bytes(), "fmus/Trajectory.fmu is stale"
+    assert_same_archive(build_native_fmu("Trajectory", tmp_path), FMU, "fmus/Trajectory.fmu")
 
 
 def test_default_sinusoid_equals_the_python_trajectory():
