@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
@@ -50,12 +49,6 @@ class _Component:
     variables: dict = field(default_factory=dict)  # name → ScalarVariable
     feedthrough: set = field(default_factory=set)  # outputs that depend on inputs (or may)
     log: list = field(default_factory=list)
-    # filled by _plan(): value references and slots in the value buffer
-    in_vrs: object = None
-    in_src: object = None
-    out_vrs: object = None
-    out_slots: object = None
-    out_buf: object = None
 
 
 def _unit_of(var) -> str:
@@ -212,73 +205,76 @@ class CoSimulation:
             self.close()
 
     def _loop(self, order, n, h, t0) -> SimResult:
-        # Every output that is connected or recorded gets a slot in one value buffer.
+        # Every connected or recorded output has a slot in one value buffer, the outputs of
+        # a component side by side, so fmi2GetReal writes straight into the buffer; inputs
+        # are gathered into a per-component array. Pointers are made once: ctypes'
+        # data_as costs µs per call, more than the plant's own step. The FMI functions are
+        # called raw (status checked here), not through fmpy's argument-logging wrappers.
+        wanted = {(sc, sv) for sc, sv, _, _ in self.connections} | set(self.recorded)
         slots: dict[tuple[str, str], int] = {}
-        for sc, sv, _, _ in self.connections:
-            slots.setdefault((sc, sv), len(slots))
-        for key in self.recorded:
-            slots.setdefault(key, len(slots))
-        values = np.zeros(len(slots))
-        u32 = ctypes.c_uint32
         for comp in self.components.values():
-            outs = [(v, s) for (c, v), s in slots.items() if c == comp.name]
-            comp.out_vrs = (u32 * len(outs))(*[comp.variables[v].valueReference for v, _ in outs])
-            comp.out_slots = np.array([s for _, s in outs], dtype=int)
-            ins = [(dv, slots[(sc, sv)]) for sc, sv, dc, dv in self.connections if dc == comp.name]
-            comp.in_vrs = (u32 * len(ins))(*[comp.variables[v].valueReference for v, _ in ins])
-            comp.in_src = np.array([s for _, s in ins], dtype=int)
-            comp.out_buf = np.zeros(len(outs))
-            self._get_outputs(comp, values)
-        rec_slots = np.array([slots[k] for k in self.recorded], dtype=int)
-        # Recorded columns of each component: read before its step (no feedthrough) or after.
-        rec_before, rec_after = {}, {}
+            for v in comp.variables:
+                if (comp.name, v) in wanted:
+                    slots[(comp.name, v)] = len(slots)
+        values = np.zeros(len(slots))
+        u32, dbl = ctypes.c_uint32, ctypes.c_double
+        plan = []
         for name in order:
-            ft = self.components[name].feedthrough
-            cols = [(i, v) for i, (c, v) in enumerate(self.recorded) if c == name]
-            rec_before[name] = np.array([i for i, v in cols if v not in ft], dtype=int)
-            rec_after[name] = np.array([i for i, v in cols if v in ft], dtype=int)
-        out = np.empty((n, len(self.recorded)))
-        dbl_p = ctypes.POINTER(ctypes.c_double)
-        name, t = order[0], t0
-        try:  # fmpy raises FMICallException for any status above fmi2Warning
-            for k in range(n):
-                t = t0 + k * h
-                row = out[k]
-                for name in order:
-                    comp = self.components[name]
-                    sl = comp.slave
-                    if len(comp.in_vrs):
-                        vals = values[comp.in_src]
-                        sl.fmi2SetReal(sl.component, comp.in_vrs, len(comp.in_vrs), vals.ctypes.data_as(dbl_p))
-                    cols = rec_before[name]
-                    if len(cols):
-                        row[cols] = values[rec_slots[cols]]
-                    sl.fmi2DoStep(sl.component, t, h, 1)
-                    self._get_outputs(comp, values)
-                    cols = rec_after[name]
-                    if len(cols):
-                        row[cols] = values[rec_slots[cols]]
-        except FMICallException as exc:
-            raise CoSimError(f"component {name!r} at t = {t:.9g} s: {exc} ({self._errors(self.components[name])})"
-                             ) from None
+            comp = self.components[name]
+            outs = [(v, s) for (c, v), s in slots.items() if c == name]
+            first = outs[0][1] if outs else 0
+            out_vrs = (u32 * len(outs))(*[comp.variables[v].valueReference for v, _ in outs])
+            out_ptr = ctypes.cast(values.ctypes.data + 8 * first, ctypes.POINTER(dbl))
+            ins = [(dv, slots[(sc, sv)]) for sc, sv, dc, dv in self.connections if dc == name]
+            in_vrs = (u32 * len(ins))(*[comp.variables[v].valueReference for v, _ in ins])
+            in_src = np.array([s for _, s in ins], dtype=np.intp)
+            in_buf = np.zeros(len(ins))
+            dll = comp.slave.dll
+            plan.append((name, comp.slave.component, dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal,
+                         in_vrs, len(ins), in_src, in_buf, in_buf.ctypes.data_as(ctypes.POINTER(dbl)),
+                         out_vrs, len(outs), out_ptr))
+            if outs:
+                status = dll.fmi2GetReal(comp.slave.component, out_vrs, len(outs), out_ptr)
+                if status > 1:
+                    self._fail(name, "fmi2GetReal", t0, status)
+        # Snapshots of the buffer at the start of each step (outputs without feedthrough:
+        # values at t_k) and at its end (feedthrough outputs computed in the step).
+        pre = np.empty((n, len(slots)))
+        post = np.empty((n, len(slots)))
+        for k in range(n):
+            t = t0 + k * h
+            pre[k] = values
+            for (name, c, set_real, do_step, get_real, in_vrs, n_in, in_src, in_buf, in_ptr,
+                 out_vrs, n_out, out_ptr) in plan:
+                if n_in:
+                    np.take(values, in_src, out=in_buf)
+                    status = set_real(c, in_vrs, n_in, in_ptr)
+                    if status > 1:
+                        self._fail(name, "fmi2SetReal", t, status)
+                status = do_step(c, t, h, 1)
+                if status > 1:
+                    self._fail(name, "fmi2DoStep", t, status)
+                if n_out:
+                    status = get_real(c, out_vrs, n_out, out_ptr)
+                    if status > 1:
+                        self._fail(name, "fmi2GetReal", t, status)
+            post[k] = values
         names = ["time"] + [f"{c}.{v}" for c, v in self.recorded]
         data = np.zeros(n, dtype=[(nm, float) for nm in names])
         data["time"] = t0 + np.arange(n) * h
-        for i, nm in enumerate(names[1:]):
-            data[nm] = out[:, i]
+        for c, v in self.recorded:
+            source = post if v in self.components[c].feedthrough else pre
+            data[f"{c}.{v}"] = source[:, slots[(c, v)]]
         units = {"time": "s"}
         for c, v in self.recorded:
             units[f"{c}.{v}"] = _unit_of(self.components[c].variables[v])
         return SimResult(data, units, {"order": order, "step": h, "components":
                                        {c.name: str(c.path) for c in self.components.values()}})
 
-    def _get_outputs(self, comp: _Component, values: np.ndarray) -> None:
-        if not len(comp.out_vrs):
-            return
-        sl = comp.slave
-        sl.fmi2GetReal(sl.component, comp.out_vrs, len(comp.out_vrs),
-                       comp.out_buf.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
-        values[comp.out_slots] = comp.out_buf
+    def _fail(self, name: str, function: str, t: float, status: int):
+        label = FMI2_STATUS[status] if 0 <= status < len(FMI2_STATUS) else str(status)
+        raise CoSimError(f"component {name!r} at t = {t:.9g} s: {function} returned {label} "
+                         f"({self._errors(self.components[name])})")
 
     def close(self) -> None:
         """Terminate and free every instance, remove the extracted files."""
