@@ -43,9 +43,13 @@ def test_output_bounded_by_range_for_any_input(fuzzy):
             s1, ds1 = rng.normal(size=3) * scale * SCALES[0], rng.normal(size=3) * scale * SCALES[1]
             k = fuzzy(s1, ds1)
             assert np.all(k >= fuzzy.k_min) and np.all(k <= fuzzy.k_max)
-    # Corners of the universe: the extremes saturate, they do not overflow.
+    # Corners of the universe: the extremes saturate, they do not overflow, even at the
+    # narrowest Gaussians allowed.
+    narrow = FuzzyGain(*SCALES, k_min=1.0, k_max=2.0, sigma=0.1)
     for s in (-1e300, 1e300):
-        assert np.all(np.isfinite(fuzzy(np.full(3, s), np.full(3, -s))))
+        for sign in (1, -1):
+            assert np.all(np.isfinite(fuzzy(np.full(3, s), np.full(3, sign * s))))
+            assert np.all(np.isfinite(narrow(np.full(3, s), np.full(3, sign * s))))
 
 
 def test_closed_form_equals_explicit_25_rule_average(fuzzy):
@@ -86,6 +90,7 @@ def test_gain_rises_with_error_and_is_lowest_at_zero(fuzzy):
     (dict(k_min=-1.0, k_max=5.0), "k_min"),
     (dict(k_min=1.0, k_max=float("nan")), "k_max"),
     (dict(k_min=1.0, k_max=5.0, sigma=0.0), "sigma"),
+    (dict(k_min=1.0, k_max=5.0, sigma=0.09), "sigma"),
 ])
 def test_bad_parameters_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):

@@ -167,6 +167,12 @@ class FGDSController(Controller):
                 "zeta": min(k1s, k2s, self._lambda2)}
 
     @property
+    def last_step(self) -> dict[str, list[float]]:
+        """K1, K2, S1, S2, x2f and tau of the last step as lists of floats, without copies
+        (read them, do not modify them); :attr:`diagnostics` has them as arrays."""
+        return self._last
+
+    @property
     def diagnostics(self) -> dict[str, np.ndarray]:
         out = {k: np.array(v) for k, v in self._last.items() if k != "tau"}
         out["zeta"] = np.array(self.margins()["zeta"] if self._initialised else self.design_margins["zeta"])

@@ -47,6 +47,7 @@ INPUT_CENTRES = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
 OUTPUT_CENTRES = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
 #: σ for which neighbouring Gaussians cross at ½: 0.25 / sqrt(2·ln 2).
 SIGMA_DEFAULT = 0.25 / np.sqrt(2.0 * np.log(2.0))
+SIGMA_MIN = 0.1
 
 
 def table_matrix() -> np.ndarray:
@@ -72,7 +73,7 @@ class FuzzyGain:
 
     exactly: two exponentials and three quartic polynomials (Horner) per joint instead of
     ten exponentials and 25 rule products. All terms are positive, so there is no
-    cancellation; |x| ≤ 1 keeps z⁴ below e⁴⁵. :meth:`rule_weights` is the explicit
+    cancellation; |x| ≤ 1 and σ ≥ 0.1 keep every product below e²⁰⁰. :meth:`rule_weights` is the explicit
     25-rule form, and the tests check that both agree.
     """
 
@@ -85,8 +86,10 @@ class FuzzyGain:
             raise ValueError(
                 f"k_max must exceed k_min for every joint, got k_min={self.k_min.tolist()} "
                 f"k_max={self.k_max.tolist()}")
-        if not (np.isfinite(sigma) and 0.05 <= sigma <= 2.0):
-            raise ValueError(f"sigma must be in [0.05, 2] (normalised units), got {sigma!r}")
+        # σ ≥ 0.1 keeps the largest product of the closed form, z⁴·z⁴ = exp(4·Δ/σ²) for
+        # saturated inputs, below exp(200), far from float64's exp(709).
+        if not (np.isfinite(sigma) and SIGMA_MIN <= sigma <= 2.0):
+            raise ValueError(f"sigma must be in [{SIGMA_MIN}, 2] (normalised units), got {sigma!r}")
         self.sigma = float(sigma)
         self.table = table_matrix()
         step = INPUT_CENTRES[1] - INPUT_CENTRES[0]

@@ -1,5 +1,5 @@
-"""Build everything shipped in ``fmus/``: the native plant and trajectory FMUs, the
-controller FMUs and the SSP system files of the closed loop (``fgds build-fmus``).
+"""Build everything shipped in ``fmus/``: the native plant, trajectory and controller FMUs,
+the pythonfmu controller FMUs and the SSP system files of the closed loop (``fgds build-fmus``).
 
 The SSPs wire Trajectory → controller ↔ plant exactly as :func:`.closed_loop.psm_system`
 does and set, in the SSD, what makes the run the default scenario: the plant starts on the
@@ -16,13 +16,18 @@ from .closed_loop import CONTROLLER_FMUS, FMU_DIR, psm_system
 from .ssp import SspComponent, write_ssp
 
 #: SSP file → controller law
-SYSTEMS = {"PSM_FGDS.ssp": "fgds", "PSM_CTM.ssp": "ctm"}
+SYSTEMS = {"PSM_FGDS.ssp": "fgds", "PSM_CTM.ssp": "ctm", "PSM_FGDS_native.ssp": "fgds"}
+#: SSP file → its controller FMU, where it is not the law's pythonfmu FMU (CONTROLLER_FMUS)
+CONTROLLER_FMU_OF = {"PSM_FGDS_native.ssp": "FGDSControllerNative.fmu"}
+#: The C controller FMUs: the variables of the pythonfmu ones, no Python at run time.
+NATIVE_CONTROLLERS = ("FGDSControllerNative", "CTMControllerNative")
 STEP = 1e-3  # s
 STOP_TIME = 10.0  # s
 
 
 def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
-    """One closed-loop SSP for ``law`` from the FMUs in ``fmu_dir``."""
+    """One closed-loop SSP for ``law`` from the FMUs in ``fmu_dir``; the controller FMU is
+    ``CONTROLLER_FMU_OF[name of path]`` if there is one, else the law's pythonfmu FMU."""
     fmu_dir = Path(fmu_dir)
     q0 = SinusoidTrajectory().sample(0.0)[0]
     params = {
@@ -31,7 +36,8 @@ def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
         "plant": {**{f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)},
                   **{f"qd0[{i + 1}]": 0.0 for i in range(3)}},
     }
-    files = {"trajectory": "Trajectory.fmu", "controller": CONTROLLER_FMUS[law], "plant": "PSMPlant.fmu"}
+    controller = CONTROLLER_FMU_OF.get(Path(path).name, CONTROLLER_FMUS[law])
+    files = {"trajectory": "Trajectory.fmu", "controller": controller, "plant": "PSMPlant.fmu"}
     sim = psm_system(fmu_dir / files["controller"], fmu_dir / files["plant"], fmu_dir / files["trajectory"])
     components = [SspComponent(name, fmu_dir / files[name], params[name]) for name in ("trajectory", "controller",
                                                                                         "plant")]
@@ -41,7 +47,7 @@ def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
 def build_all(out_dir=None) -> list[Path]:
     """Rebuild every FMU and SSP into ``out_dir`` (default: fmus/); returns the paths written."""
     out = Path(out_dir) if out_dir is not None else FMU_DIR
-    paths = [build_native_fmu("PSMPlant", out), build_native_fmu("Trajectory", out)]
+    paths = [build_native_fmu(model, out) for model in ("PSMPlant", "Trajectory", *NATIVE_CONTROLLERS)]
     paths += [build_controller_fmu(law, out) for law in MODEL_NAMES]
     paths += [build_ssp(out / name, law, out) for name, law in SYSTEMS.items()]
     return paths

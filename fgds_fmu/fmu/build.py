@@ -2,6 +2,9 @@
 
 A model is a folder ``native/<ModelIdentifier>/`` holding ``config.h`` and its C sources;
 ``native/src`` is the FMI layer all models share (contract: ``native/src/fmu_model.h``).
+Code shared by some models only (the PSM rigid-body dynamics of the plant and the
+controllers) lives in other folders of ``native/``, which a model names in
+``#define MODEL_SOURCE_DIRS "psm ..."``; every source goes flat into ``sources/``.
 :func:`build_native_fmu` turns one into an FMU:
 
 1. it parses ``config.h``: the ``#define`` metadata and the ``MODEL_VARIABLES`` table, one
@@ -9,7 +12,11 @@ A model is a folder ``native/<ModelIdentifier>/`` holding ``config.h`` and its C
    row per variable, value reference = row index — the same table the C layer expands;
 2. it writes ``modelDescription.xml`` from them (unit definitions, ModelStructure, the FMI 2
    ``<SourceFiles>``), and ``sources/buildDescription.xml``, and derives the GUID from a hash
-   of the description and every source, which goes to the C side as a generated ``guid.h``;
+   of the description and every source, which goes to the C side as a generated ``guid.h``.
+   Outputs are ``initial="calculated"``, except ``discrete`` ones: those hold their value
+   between communication points, so they start at the table's start (``initial="exact"``).
+   A sampled model that only works at one step size says
+   ``#define CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE 0``;
 3. it compiles ``binaries/linux64/<id>.so`` with gcc, warnings as errors, only the ``fmi2*``
    functions and ``FMU_EXPORT`` test entry points visible;
 4. it zips sorted entries with fixed timestamps and permissions, so the same sources give a
@@ -88,6 +95,8 @@ class ModelConfig:
     step_size: float
     feedthrough: dict[str, tuple[str, ...]]  # output name -> input names it depends on
     variables: tuple[Variable, ...]
+    source_dirs: tuple[str, ...] = ()  # folders of native/ with more sources (MODEL_SOURCE_DIRS)
+    variable_step: bool = True  # canHandleVariableCommunicationStepSize
 
 
 # -- config.h ---------------------------------------------------------------------------
@@ -118,7 +127,7 @@ def _literal(token: str, type_: str, where: str) -> str | None:
 _ROW = re.compile(r"^\s*X\((.*)\)\s*(\\?)\s*$")
 _ARG = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,"]+?)\s*(?:,|$)')
 _DEFINE = re.compile(r"^#define\s+(MODEL_IDENTIFIER|MODEL_DESCRIPTION|DEFAULT_STOP_TIME|DEFAULT_STEP_SIZE"
-                     r"|MODEL_FEEDTHROUGH)\s+(.+?)\s*$")
+                     r"|MODEL_FEEDTHROUGH|MODEL_SOURCE_DIRS|CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE)\s+(.+?)\s*$")
 
 
 def _split_args(text: str) -> list[str]:
@@ -180,9 +189,14 @@ def read_model_config(model_dir: str | os.PathLike) -> ModelConfig:
         if by_name.get(output) is None or by_name[output].causality != "output" or any(
                 by_name.get(i) is None or by_name[i].causality != "input" for i in inputs):
             raise ValueError(f"{path}: MODEL_FEEDTHROUGH entry {output}: {inputs} does not map an output to inputs")
+    variable_step = defines.get("CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE", "1")
+    if variable_step not in ("0", "1"):
+        raise ValueError(f"{path}: CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE must be 0 or 1, got {variable_step}")
     return ModelConfig(_c_string(defines["MODEL_IDENTIFIER"], str(path)),
                        _c_string(defines["MODEL_DESCRIPTION"], str(path)), float(defines["DEFAULT_STOP_TIME"]),
-                       float(defines["DEFAULT_STEP_SIZE"]), feedthrough, tuple(variables))
+                       float(defines["DEFAULT_STEP_SIZE"]), feedthrough, tuple(variables),
+                       tuple(_c_string(defines.get("MODEL_SOURCE_DIRS", '""'), str(path)).split()),
+                       variable_step == "1")
 
 
 # -- XML --------------------------------------------------------------------------------
@@ -199,11 +213,13 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
         "fmiVersion": "2.0", "modelName": config.identifier, "guid": guid, "description": config.description,
         "generationTool": "fgds_fmu.fmu.build", "variableNamingConvention": "structured",
         "numberOfEventIndicators": "0"})
-    # Capabilities of the shared layer: any h > 0 (models sub-step internally), state = one
-    # POD struct (get/set/serialize), no input interpolation, no directional derivatives.
+    # Capabilities of the shared layer: any h > 0 unless the model is sampled at one step
+    # (others sub-step internally), state = one POD struct (get/set/serialize), no input
+    # interpolation, no directional derivatives.
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": config.identifier, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canHandleVariableCommunicationStepSize": "true" if config.variable_step else "false",
+        "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
@@ -223,7 +239,7 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
         if v.causality == "parameter":
             attrs["initial"] = "exact"
         elif v.causality == "output":
-            attrs["initial"] = "calculated"
+            attrs["initial"] = "exact" if v.variability == "discrete" else "calculated"
         sv = ET.SubElement(variables, "ScalarVariable", attrs)
         typed: dict[str, str] = {}
         if v.unit:
@@ -232,13 +248,13 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
             typed["min"] = v.min
         if v.max is not None:
             typed["max"] = v.max
-        if v.causality != "output":
+        if attrs.get("initial") != "calculated":
             typed["start"] = v.start
         ET.SubElement(sv, v.type, typed)
     index = {v.name: v.value_reference + 1 for v in config.variables}  # 1-based ScalarVariable index
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")
-    initial = ET.SubElement(structure, "InitialUnknowns")
+    calculated = []
     for v in config.variables:
         if v.causality != "output":
             continue
@@ -247,8 +263,14 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
         if deps:
             attrs["dependenciesKind"] = " ".join("dependent" for _ in config.feedthrough[v.name])
         ET.SubElement(outputs, "Unknown", attrs)
-        # No dependencies attribute: an initial output may depend on every parameter.
-        ET.SubElement(initial, "Unknown", {"index": str(index[v.name])})
+        if v.variability != "discrete":
+            calculated.append(v)
+    # Only calculated outputs are initial unknowns; the schema wants at least one Unknown.
+    if calculated:
+        initial = ET.SubElement(structure, "InitialUnknowns")
+        for v in calculated:
+            # No dependencies attribute: an initial output may depend on every parameter.
+            ET.SubElement(initial, "Unknown", {"index": str(index[v.name])})
     return _to_xml(root)
 
 
@@ -310,7 +332,12 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc") ->
     if config.identifier != model:
         raise ValueError(f"{model_dir}/config.h: MODEL_IDENTIFIER is {config.identifier!r}, expected {model!r}")
     sources: dict[str, bytes] = {}
-    for folder in (SHARED_DIR, model_dir):
+    extra = [NATIVE_DIR / d for d in config.source_dirs]
+    for folder in extra:
+        if not folder.is_dir() or folder.parent != NATIVE_DIR:
+            raise ValueError(f"{model_dir}/config.h: MODEL_SOURCE_DIRS names {folder.name!r}, "
+                             f"not a folder of {NATIVE_DIR}")
+    for folder in (SHARED_DIR, *extra, model_dir):
         for f in sorted(folder.iterdir()):
             if f.suffix in (".c", ".h"):
                 if f.name in sources or f.name == "guid.h":

@@ -98,6 +98,7 @@ class ControllerSlave(Fmi2Slave):
         defaults = PARAMS[self.law]()
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=defaults.period)
         self._units: dict[str, str] = {}
+        self._slots: list = []  # per value reference: (store, index, checked setter or None)
         self._in = {name: [0.0, 0.0, 0.0] for name in INPUTS}
         self._out = {name: [0.0, 0.0, 0.0] for name in OUTPUTS_OF[self.law]}
         for name, (units, text) in INPUTS.items():
@@ -142,8 +143,25 @@ class ControllerSlave(Fmi2Slave):
 
         self.register_variable(Real(name, causality=causality, variability=variability, initial=initial,
                                     description=description, getter=lambda: store[index], setter=setter))
+        # value reference = registration order; inputs take the fast path of set_real
+        self._slots.append((store, index, setter if causality != Fmi2Causality.input else None))
         if unit:
             self._units[name] = unit
+
+    # -- fast get/set: every value is a Real in a store; pythonfmu's generic versions look
+    # each variable up and call its getter/setter (~0.5 µs per value, 21 values per step).
+    def set_real(self, vrs, values):
+        slots = self._slots
+        for vr, v in zip(vrs, values):
+            store, index, checked = slots[vr]
+            if checked is None:
+                store[index] = v
+            else:
+                checked(v)
+
+    def get_real(self, vrs):
+        slots = self._slots
+        return [slots[vr][0][slots[vr][1]] for vr in vrs]
 
     # -- model description -------------------------------------------------------------
     def to_xml(self, model_options=None):
@@ -151,10 +169,14 @@ class ControllerSlave(Fmi2Slave):
         (so the same sources build the same FMU)."""
         root = super().to_xml(model_options or {})
         root.attrib.pop("generationDateAndTime", None)
-        for sv in root.find("ModelVariables"):
+        for vr, sv in enumerate(root.find("ModelVariables")):
+            real = sv.find("Real")
             unit = self._units.get(sv.get("name"))
             if unit:
-                sv.find("Real").set("unit", unit)
+                real.set("unit", unit)
+            if real.get("start") is not None:  # pythonfmu writes %.16g: one ulp off at times
+                store, index, _ = self._slots[vr]
+                real.set("start", repr(float(store[index])))
         add_unit_definitions(root, set(self._units.values()))
         digest = hashlib.sha256()
         for sv in root.find("ModelVariables"):
@@ -202,9 +224,9 @@ class ControllerSlave(Fmi2Slave):
             tau = self._controller.step(i["q"], i["qd"], i["q_ref"], i["qd_ref"], i["qdd_ref"], i["F_e"])
             self._out["tau"][:] = tau.tolist()
             if self.law == "fgds":
-                d = self._controller.diagnostics
+                last = self._controller.last_step
                 for name in ("K1", "K2", "S1", "S2"):
-                    self._out[name][:] = d[name].tolist()
+                    self._out[name][:] = last[name]
             return True
         except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu (→ fmi2Fatal)
             self._fail(f"step at t={current_time:.9g} failed: {exc}")

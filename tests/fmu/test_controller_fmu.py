@@ -251,7 +251,11 @@ def test_instantiate_free_cycles_keep_no_controller_behind():
 
     from fgds_fmu.fmu.controller_slave import ControllerSlave
 
+    def live_slaves():
+        gc.collect()
+        return {id(o) for o in gc.get_objects() if isinstance(o, ControllerSlave)}
+
+    before = live_slaves()  # other tests may leave instances a host never freed
     growth = _cycle_growth_kb(FMUS / "FGDSController.fmu")
     assert growth < 16 * 1024, growth
-    gc.collect()
-    assert not [o for o in gc.get_objects() if isinstance(o, ControllerSlave)]
+    assert live_slaves() <= before

@@ -15,6 +15,8 @@
 /* Direct feedthrough for ModelStructure/Outputs; every other output depends on the state
  * only (dependencies=""), which breaks the algebraic loop with a controller. */
 #define MODEL_FEEDTHROUGH "tau_applied[1]: tau[1]; tau_applied[2]: tau[2]; tau_applied[3]: tau[3]"
+/* psm/: the rigid-body dynamics, shared with the native controllers' nominal model. */
+#define MODEL_SOURCE_DIRS "psm"
 
 /* Order of ModelData.bodies (parameters.py InertialParams). */
 enum { BODY_YAW, BODY_PITCH, BODY_CARRIAGE, BODY_COUNTERWEIGHT };

@@ -9,6 +9,7 @@
 #include <string.h>
 
 #include "fmu_model.h"
+#include "psm_kinematics.h"
 
 /* Soft joint limits (rad, rad, m): Q_MIN/Q_MAX of fgds_fmu/model/kinematics.py (PSM.json). */
 static const double Q_MIN[3] = {-1.588, -0.925025, 0.0};
@@ -41,19 +42,6 @@ static void saturate(const ModelData *m, const double tau[3], double out[3]) {
     int i;
     for (i = 0; i < 3; i++)
         out[i] = m->effort_limits ? fmin(fmax(tau[i], -m->effort_max[i]), m->effort_max[i]) : tau[i];
-}
-
-/* u = tau_applied - J(q)^T F_e, J the tool-tip Jacobian of p = z3(q1, q2) (q3 - 0.4318 +
- * tool_offset) (kinematics.py tip_jacobian_fast). */
-static void subtract_contact(const ModelData *m, const double q[3], const double f_e[3], double u[3]) {
-    double c1 = cos(q[0]), s1 = sin(q[0]), c2 = cos(q[1]), s2 = sin(q[1]);
-    double r = q[2] + PSM_INSERTION_OFFSET + m->tool_offset;
-    double j[3][3];
-    int i;
-    j[0][0] = c1 * c2 * r; j[0][1] = -s1 * s2 * r; j[0][2] = s1 * c2;
-    j[1][0] = 0.0;         j[1][1] = -c2 * r;      j[1][2] = -s2;
-    j[2][0] = s1 * c2 * r; j[2][1] = c1 * s2 * r;  j[2][2] = -c1 * c2;
-    for (i = 0; i < 3; i++) u[i] -= j[0][i] * f_e[0] + j[1][i] * f_e[1] + j[2][i] * f_e[2];
 }
 
 /* q'' = f(q, q', u, t) for the effort u the joints receive (PSMPlant._acc). */
@@ -164,13 +152,8 @@ void model_initialize(ModelData *m) {
 }
 
 void model_calculate_outputs(ModelData *m) {
-    double c1 = cos(m->q[0]), s1 = sin(m->q[0]), c2 = cos(m->q[1]), s2 = sin(m->q[1]);
-    double r = m->q[2] + PSM_INSERTION_OFFSET + m->tool_offset;
     int i;
-    /* p = z3(q1, q2) r (kinematics.py tip_position_fast) */
-    m->x_tip[0] = s1 * c2 * r;
-    m->x_tip[1] = -s2 * r;
-    m->x_tip[2] = -c1 * c2 * r;
+    psm_tip_position(m->q, m->tool_offset, m->x_tip);
     m->e_mech = energy(m, m->q, m->qd);
     for (i = 0; i < 3; i++) m->tau_friction[i] = friction(m, i, m->qd[i]);
     saturate(m, m->tau, m->tau_applied);
@@ -182,7 +165,7 @@ fmi2Status model_do_step(ModelInstance *comp, double t, double dt) {
     int n = m->substeps, s, j;
     double h = dt / n, u[3], x[3], v[3];
     saturate(m, m->tau, u);
-    subtract_contact(m, m->q, m->f_e, u);
+    psm_add_tip_force(m->q, m->tool_offset, m->f_e, -1.0, u);  /* u = sat(tau) - J^T F_e */
     memcpy(x, m->q, sizeof x);
     memcpy(v, m->qd, sizeof v);
     for (s = 0; s < n; s++) {
@@ -237,7 +220,7 @@ FMU_EXPORT int psm_plant_acceleration(void *component, const double q[3], const 
     double u[3];
     if (!m) return -1;
     memcpy(u, tau_applied, sizeof u);
-    subtract_contact(m, q, f_e, u);
+    psm_add_tip_force(q, m->tool_offset, f_e, -1.0, u);
     acceleration(m, q, qd, u, t, qdd);
     return 0;
 }

@@ -7,6 +7,9 @@
  * M_tree comes from the composite-rigid-body algorithm and nle_tree from the recursive
  * Newton-Euler algorithm with zero acceleration, both in spatial algebra (Featherstone,
  * "Rigid Body Dynamics Algorithms", 2008, ch. 5 and 6) expressed in the fixed RCM frame.
+ *
+ * One code for two parameter sets: PSMPlant evaluates the true arm (PlantParams.inertia),
+ * the native controller FMUs their nominal model (NOMINAL_INERTIA, psm_controller.c).
  */
 #ifndef PSM_RIGID_BODY_H
 #define PSM_RIGID_BODY_H
