@@ -57,6 +57,14 @@ def test_result_fields_units_and_csv_round_trip(tmp_path):
         np.testing.assert_array_equal(back.data[name], r.data[name])
 
 
+def test_default_integration_is_converged():
+    """The plant's default RK4 sub-steps (2 per 1 ms) against 16: the same run to 1e-10."""
+    coarse = Scenario(duration=3.0).run("fgds")
+    fine = Scenario(duration=3.0, plant=PlantParams(substeps=16)).run("fgds")
+    assert coarse.meta["plant"].substeps == 2
+    np.testing.assert_allclose(coarse.joint("q"), fine.joint("q"), rtol=0, atol=1e-10)
+
+
 def test_the_loop_is_deterministic_and_starts_on_the_reference():
     a = simulate(make_controller("fgds"), PSMPlant(), SinusoidTrajectory(), 0.5)
     b = simulate(make_controller("fgds"), PSMPlant(), SinusoidTrajectory(), 0.5)

@@ -121,7 +121,7 @@ def report_system(label: str, times: dict, stop: float) -> dict:
 
 class TimedCoSimulation(CoSimulation):
     """Our master with its stepping loop and each FMU's fmi2SetReal / fmi2DoStep /
-    fmi2GetReal timed; hooks into the master's ``_instantiate`` and ``_loop``
+    fmi2GetReal timed; hooks into the master's ``_functions`` and ``_loop``
     (fgds_fmu/cosim/master.py)."""
 
     def __init__(self):
@@ -130,10 +130,8 @@ class TimedCoSimulation(CoSimulation):
         self.count = defaultdict(int)
         self.loop_ns = 0
 
-    def _instantiate(self, comp, t0):
-        super()._instantiate(comp, t0)
-        for fn in CALLS:
-            setattr(comp.slave, fn, self.timed(getattr(comp.slave, fn), (comp.name, fn)))
+    def _functions(self, comp):
+        return tuple(self.timed(f, (comp.name, fn)) for f, fn in zip(super()._functions(comp), CALLS))
 
     def _loop(self, *args):
         t0 = time.perf_counter_ns()
@@ -172,16 +170,6 @@ def timer_cost_ns(calls: int = 200_000) -> tuple[float, float]:
     total = time.perf_counter_ns() - t0
     inside = sim.ns["noop"]
     return (inside - direct) / calls, (total - inside) / calls
-
-
-def data_as_us(calls: int = 100_000) -> float:
-    """µs per ``ndarray.ctypes.data_as``: the master converts a buffer to a pointer this way
-    for every fmi2SetReal and fmi2GetReal call (fgds_fmu/cosim/master.py, ``_loop``)."""
-    buf, ptr = np.zeros(8), ctypes.POINTER(ctypes.c_double)
-    t0 = time.perf_counter()
-    for _ in range(calls):
-        buf.ctypes.data_as(ptr)
-    return (time.perf_counter() - t0) / calls * 1e6
 
 
 def law_us_per_call(data: np.ndarray, reps: int) -> float:
@@ -227,11 +215,9 @@ def report_breakdown(ssp: Path, stop: float, reps: int, python_controller: bool,
         per[name] = sum(us)
         print(f"  {name:12} {us[0]:7.1f} {us[1]:8.1f} {us[2]:7.1f} {sum(us):8.1f}")
     fmi = sum(per.values())
-    print(f"  {'FMI calls':12} {fmi:33.1f}   (each through fmpy's ctypes wrapper with its status check)")
-    print(f"  {'master own':12} {loop_us - fmi:33.1f}   (gathering/scattering values with numpy, ctypes pointers, "
-          "recording, the loop)")
-    pointers = sum(sim.count[(c, fn)] for c in sim.components for fn in ("fmi2SetReal", "fmi2GetReal")) / n
-    print(f"  {'':12}   of which ndarray.ctypes.data_as, {pointers:.0f} per step: {pointers * data_as_us():.1f}")
+    print(f"  {'FMI calls':12} {fmi:33.1f}   (raw ctypes calls, status checked by the master)")
+    print(f"  {'master own':12} {loop_us - fmi:33.1f}   (gathering inputs with numpy, two buffer snapshots, the "
+          "loop)")
     print(f"  {'loop total':12} {loop_us:33.1f}   (untimed run: {untimed_us:.1f}; the difference is what the "
           "timer-cost estimate misses)")
     if python_controller:

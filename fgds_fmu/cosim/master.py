@@ -229,12 +229,12 @@ class CoSimulation:
             in_vrs = (u32 * len(ins))(*[comp.variables[v].valueReference for v, _ in ins])
             in_src = np.array([s for _, s in ins], dtype=np.intp)
             in_buf = np.zeros(len(ins))
-            dll = comp.slave.dll
-            plan.append((name, comp.slave.component, dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal,
+            set_real, do_step, get_real = self._functions(comp)
+            plan.append((name, comp.slave.component, set_real, do_step, get_real,
                          in_vrs, len(ins), in_src, in_buf, in_buf.ctypes.data_as(ctypes.POINTER(dbl)),
                          out_vrs, len(outs), out_ptr))
             if outs:
-                status = dll.fmi2GetReal(comp.slave.component, out_vrs, len(outs), out_ptr)
+                status = get_real(comp.slave.component, out_vrs, len(outs), out_ptr)
                 if status > 1:
                     self._fail(name, "fmi2GetReal", t0, status)
         # Snapshots of the buffer at the start of each step (outputs without feedthrough:
@@ -270,6 +270,12 @@ class CoSimulation:
             units[f"{c}.{v}"] = _unit_of(self.components[c].variables[v])
         return SimResult(data, units, {"order": order, "step": h, "components":
                                        {c.name: str(c.path) for c in self.components.values()}})
+
+    def _functions(self, comp: _Component):
+        """fmi2SetReal, fmi2DoStep and fmi2GetReal of a component as the loop calls them:
+        the raw ctypes functions (an override point for instrumentation)."""
+        dll = comp.slave.dll
+        return dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
 
     def _fail(self, name: str, function: str, t: float, status: int):
         label = FMI2_STATUS[status] if 0 <= status < len(FMI2_STATUS) else str(status)

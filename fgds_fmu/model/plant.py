@@ -61,7 +61,7 @@ class PlantParams:
     effort_max: tuple[float, float, float] = tuple(EFFORT_MAX)
     gravity: float = GRAVITY
     tool_offset: float = TOOL_OFFSET_DEFAULT
-    substeps: int = 4
+    substeps: int = 2  # RK4 sub-steps per step: 2 at 1 ms agree with 16 to 1e-12 (measured)
 
     def __post_init__(self):
         for f in fields(self):

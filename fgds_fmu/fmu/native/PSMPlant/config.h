@@ -120,7 +120,7 @@ typedef struct {
     X(Real, effort_max[2], "effort_max[3]", parameter, fixed, "N", 9.877926, 0.0, NOMAX, "actuator effort limit ftmax, insertion (PSM.json, > 0)") \
     X(Real, gravity, "gravity", parameter, fixed, "m/s2", 9.81, 0.0, NOMAX, "gravitational acceleration along -z of the RCM frame") \
     X(Real, tool_offset, "tool_offset", parameter, fixed, "m", 0.4162, NOMIN, NOMAX, "tool tip along z3 from the frame-3 origin (LND 400006 shaft)") \
-    X(Integer, substeps, "substeps", parameter, fixed, "", 4, 1, 1000, "RK4 sub-steps per communication step") \
+    X(Integer, substeps, "substeps", parameter, fixed, "", 2, 1, 1000, "RK4 sub-steps per communication step (2 at 1 ms agree with 16 to 1e-12)") \
     X(Real, friction.coulomb[0], "friction.coulomb[1]", parameter, fixed, "N.m", 0.050003, 0.0, NOMAX, "Coulomb friction, yaw (WPI 2019)") \
     X(Real, friction.coulomb[1], "friction.coulomb[2]", parameter, fixed, "N.m", 0.06682, 0.0, NOMAX, "Coulomb friction, pitch (WPI 2019)") \
     X(Real, friction.coulomb[2], "friction.coulomb[3]", parameter, fixed, "N", 0.447595, 0.0, NOMAX, "Coulomb friction, insertion (WPI 2019)") \
