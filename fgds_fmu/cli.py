@@ -92,7 +92,7 @@ def cmd_build_fmus(args) -> int:
 def cmd_cosim(args) -> int:
     from pathlib import Path
 
-    from .cosim.closed_loop import FMU_DIR, as_sim_result, psm_system, record_closed_loop
+    from .cosim.closed_loop import FMU_DIR, as_sim_result, parameter_value, psm_system, record_closed_loop
     from .model.kinematics import TOOL_OFFSET_DEFAULT
     from .trajectory import SinusoidTrajectory
 
@@ -117,7 +117,10 @@ def cmd_cosim(args) -> int:
     elif args.ssp:
         sim.record_connected()
     raw = sim.run(stop_time=args.stop_time, step=args.step)
-    result = as_sim_result(raw, Path(sim.components["controller"].path).stem, TOOL_OFFSET_DEFAULT) if loop else raw
+    tau2 = parameter_value(sim, "controller", "tau2") if loop and "tau2" in sim.components["controller"].variables \
+        else None
+    result = as_sim_result(raw, Path(sim.components["controller"].path).stem, TOOL_OFFSET_DEFAULT, tau2) \
+        if loop else raw
     line = f"co-simulated {source}: {len(raw.data)} steps of {args.step * 1e3:g} ms, order {' -> '.join(raw.meta['order'])}"
     if loop:
         rms = result.rms_tip_error()
@@ -175,6 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Build PSMPlant, Trajectory, the controller FMUs and the SSP files.")
     b.add_argument("--out-dir", default=None, help="default: fmus/ of this checkout")
     b.set_defaults(func=cmd_build_fmus)
+
+    from .sweep.cli import add_commands as add_sweep_commands
+
+    add_sweep_commands(sub)
     return p
 
 

@@ -104,6 +104,14 @@ def check_theorem1(params: FGDSParams) -> dict[str, float]:
     return margins
 
 
+def theorem1_margin(k1, k2, tau2: float):
+    """ζ of eq. (28) per sample: min(K1 − 2, K2 − 5/4, 1/τ2 − 5/4), the gains (1/s) given
+    per sample and joint (shape (n, 3)) — the bound on the decay rate of Theorem 1."""
+    k1, k2 = np.asarray(k1, dtype=float), np.asarray(k2, dtype=float)
+    return np.minimum(np.minimum(k1.min(axis=-1) - K1_BOUND, k2.min(axis=-1) - K2_BOUND),
+                      1.0 / tau2 - INV_TAU2_BOUND)
+
+
 class FGDSController(Controller):
     """FGDS torque controller for the PSM joints 1-3 (the paper's Case II).
 
@@ -164,7 +172,7 @@ class FGDSController(Controller):
         k1s = min(self._last["K1"]) - K1_BOUND
         k2s = min(self._last["K2"]) - K2_BOUND
         return {"k1_star": k1s, "k2_star": k2s, "lambda2": self._lambda2,
-                "zeta": min(k1s, k2s, self._lambda2)}
+                "zeta": float(theorem1_margin(self._last["K1"], self._last["K2"], self.params.tau2))}
 
     @property
     def last_step(self) -> dict[str, list[float]]:

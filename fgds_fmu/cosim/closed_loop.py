@@ -130,8 +130,15 @@ def diagnostics_of(sim: CoSimulation) -> list[str]:
     return [n for n in DIAGNOSTICS if f"{n}[1]" in variables]
 
 
-def as_sim_result(raw: SimResult, controller: str, tool_offset: float) -> SimResult:
-    """The master's ``comp.var`` columns renamed to :func:`fgds_fmu.sim.simulate`'s fields."""
+def parameter_value(sim: CoSimulation, component: str, name: str) -> float:
+    """A parameter as the component runs it: the value set on the master, else the FMU's start."""
+    comp = sim.components[component]
+    return float(comp.parameters.get(name, comp.variables[name].start))
+
+
+def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: float | None = None) -> SimResult:
+    """The master's ``comp.var`` columns renamed to :func:`fgds_fmu.sim.simulate`'s fields;
+    with ``tau2`` (s) and the FGDS gains recorded, also the Theorem 1 margin ``zeta``."""
     d = raw.data
     source = {"time": "time", "E_mech": "plant.E_mech"}
     for name, comp in (("q_ref", "trajectory"), ("qd_ref", "trajectory"), ("qdd_ref", "trajectory"),
@@ -152,6 +159,15 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float) -> SimRes
         data[v] = ref_tip[:, i]
     units = dict(BASE_FIELDS)
     units.update({v: DIAGNOSTIC_UNITS[v.split("[")[0]] for v in extra})
+    if tau2 is not None and "K1[1]" in extra and "K2[1]" in extra:
+        from numpy.lib import recfunctions
+
+        from ..control.dynamic_surface import theorem1_margin
+
+        k1 = np.column_stack([data[v] for v in _joint("K1")])
+        k2 = np.column_stack([data[v] for v in _joint("K2")])
+        data = recfunctions.append_fields(data, "zeta", theorem1_margin(k1, k2, tau2), usemask=False)
+        units["zeta"] = DIAGNOSTIC_UNITS["zeta"]
     return SimResult(data, units, {**raw.meta, "controller": controller, "backend": "fmu"})
 
 
@@ -175,6 +191,7 @@ def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = No
     fmu_dir = Path(fmu_dir)
     sim = psm_system(controller_fmu_path(controller, fmu_dir), fmu_dir / "PSMPlant.fmu", fmu_dir / "Trajectory.fmu",
                      pp, trajectory_parameters(trajectory), {"period": period})
+    tau2 = parameter_value(sim, "controller", "tau2") if "tau2" in sim.components["controller"].variables else None
     raw = sim.run(stop_time=duration, step=period)
     tool = float(pp.get("tool_offset", PlantParams().tool_offset))
-    return as_sim_result(raw, controller, tool)
+    return as_sim_result(raw, controller, tool, tau2)

@@ -22,7 +22,8 @@ def runs():
 @pytest.mark.parametrize("law", ["fgds", "ctm"])
 def test_fmu_closed_loop_reproduces_the_python_loop(runs, law):
     fmu, py = runs[law]
-    assert fmu.data.dtype.names == py.data.dtype.names[:len(fmu.data.dtype.names)]
+    assert set(fmu.data.dtype.names) <= set(py.data.dtype.names)
+    assert ("zeta" in fmu.data.dtype.names) == (law == "fgds")  # the Theorem 1 margin, from K1 and K2
     for name in fmu.data.dtype.names:
         np.testing.assert_allclose(fmu.data[name], py.data[name], rtol=0, atol=1e-6, err_msg=name)
 

@@ -1,0 +1,103 @@
+"""The ``fgds sweep`` and ``fgds report`` subcommands, registered by :func:`add_commands` on
+the top-level parser's subparsers. Each command is a few lines over :func:`.execute.sweep`
+and :func:`.report.report`; bad input raises ValueError with a one-line message."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (0 < v < math.inf):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
+
+
+def _int_at_least(lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return v
+    return parse
+
+
+def cmd_sweep(args) -> int:
+    from .box import DEFAULT_BOX, load_box, parse_box
+    from .execute import check_controllers, sweep
+
+    box = parse_box(args.box) if args.box else load_box(args.box_file) if args.box_file else DEFAULT_BOX
+    controllers = check_controllers(c.strip() for c in args.controllers.split(",") if c.strip())
+    where = (f"the cluster at {args.scheduler}" if args.scheduler else "this process" if args.workers == 0
+             else f"{args.workers or os.cpu_count()} local worker processes")
+    print(f"sweep: {args.samples} samples x {len(controllers)} controllers ({','.join(controllers)}), "
+          f"{args.backend} backend, {args.duration:g} s runs, box {box.digest()}, seed {args.seed}, on {where}",
+          file=sys.stderr)
+    stats = sweep(box, args.samples, args.seed, controllers, args.out, backend=args.backend,
+                  duration=args.duration, period=args.period, workers=args.workers, scheduler=args.scheduler,
+                  batch_size=args.batch_size, force_new=args.force_new, progress=not args.no_progress)
+    print(f"sweep: {stats.ran} runs done ({stats.failed} failed), {stats.skipped} were already in {args.out}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import format_text, report
+
+    summary, files = report(args.results, args.out_dir)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_text(summary, args.results))
+        print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
+def add_commands(subparsers) -> None:
+    """Register ``sweep`` and ``report`` on an argparse subparsers object."""
+    from .box import DEFAULT_BOX, FACTORS
+
+    factors = "; ".join(f"{f.name} [{f.unit}] {f.lo:g}..{f.hi:g} (nominal {f.nominal:g})" for f in FACTORS)
+    s = subparsers.add_parser(
+        "sweep", help="Monte Carlo sweep of controllers over an uncertainty box",
+        description="Run every controller on the same seeded samples of an uncertainty box and append one "
+                    "row per run to a CSV; an interrupted sweep resumes where it stopped. "
+                    f"Factors: {factors}. Default box: {DEFAULT_BOX.spec()}.")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--box", metavar="SPEC", help="NAME=MIN:MAX or NAME=VALUE, comma separated; "
+                                                "unnamed factors stay nominal (default: the default box)")
+    g.add_argument("--box-file", metavar="TOML", help="the box as TOML: NAME = [MIN, MAX] or NAME = VALUE")
+    s.add_argument("--samples", type=_int_at_least(1), default=64, help="number of samples (default 64)")
+    s.add_argument("--seed", type=_int_at_least(0), default=0, help="sampling seed (default 0)")
+    s.add_argument("--controllers", default="fgds,ctm,pid", help="comma-separated (default fgds,ctm,pid)")
+    s.add_argument("--backend", choices=("python", "fmu"), default="python",
+                   help="pure-Python loop or FMU co-simulation (default python)")
+    s.add_argument("--duration", type=_positive_float, default=10.0, help="s per run (default 10)")
+    s.add_argument("--period", type=_positive_float, default=1e-3, help="control period, s (default 0.001)")
+    w = s.add_mutually_exclusive_group()
+    w.add_argument("--workers", type=_int_at_least(0),
+                   help="local dask worker processes (default: one per core; 0 = run in this process)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="use an existing dask cluster, e.g. tcp://host:8786")
+    s.add_argument("--batch-size", type=_int_at_least(1), help="runs per task (default: about 1 s of work)")
+    s.add_argument("--out", default="results.csv", help="results CSV, appended to (default results.csv)")
+    s.add_argument("--force-new", action="store_true",
+                   help="start a new file when --out holds another sweep (the old one is kept as .bak)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_sweep)
+
+    r = subparsers.add_parser("report", help="summary table and figures of a sweep's results",
+                              description="Median, 95th percentile and worst case per controller, the fraction "
+                                          "of samples where FGDS beats CTM, PNG figures and one HTML page.")
+    r.add_argument("results", metavar="RESULTS", help="a results CSV written by fgds sweep")
+    r.add_argument("--out-dir", default="report", help="where the PNGs and report.html go (default report/)")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
+    r.set_defaults(func=cmd_report)
