@@ -179,9 +179,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--out-dir", default=None, help="default: fmus/ of this checkout")
     b.set_defaults(func=cmd_build_fmus)
 
+    from .hil.cli import add_commands as add_hil_commands
     from .sweep.cli import add_commands as add_sweep_commands
 
     add_sweep_commands(sub)
+    add_hil_commands(sub)
     return p
 
 

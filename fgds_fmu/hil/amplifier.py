@@ -1,0 +1,518 @@
+"""An emulated QLA amplifier board in front of the PSM plant, on any HIL transport.
+
+:class:`EmulatedAmplifier` is the board as the host sees it (``shared/reference/
+dvrk_psm.md`` §4, the firmware files named there); the protocol specifics live in the
+link classes (:class:`.can_links.CanAmpLink`, :class:`.eth_links.EthAmpLink`).
+
+What is modelled, per the firmware:
+
+* **Power and amplifier enables.** Board power is a mask/value request. An amplifier
+  enable is stored only while power is on (``AmpIO.h``: enable works only with power) and
+  takes effect once MV_GOOD is up, ``mv_good_delay`` after power-on (the firmware holds the
+  amps 40 ms after MV_GOOD rises, §4.3; default 0 so a lock-step run starts at once).
+  Amplifier ``ch`` is on iff power · MV_GOOD · enable request · no watchdog timeout · no
+  safety disable -- the firmware's ``reg_disable`` (§4.3).
+* **Watchdog** (§4.4): armed by the first accepted host write, refreshed by every
+  accepted write (a read request is no write); when it expires every amplifier turns off
+  and the timeout is latched, with the enable requests cleared, until the host sends a
+  power-enable or an amplifier enable (which clear the latch). Period from the IO
+  configuration (30 ms) until the host writes another; 0 disables it. The plant is
+  integrated up to the expiry instant and on with the amplifiers off, so the trip is
+  exact even when the emulator is scheduled late.
+* **Current safety check** (§4.4, ``SafetyCheck.v``, optional): |measured − commanded|
+  > 0x900 bits for 50 ms turns the amplifier off and sets its SAFETY_AMP_DISABLE, cleared
+  by a power-enable or an enable of that amplifier; skipped while the measured current is
+  near zero or the command near a rail (values from ``interfaces/psm_io.json``).
+* **Current clamp.** A DAC setpoint beyond the actuator's maximum current (more than half
+  a DAC bit beyond) is clamped; the clamp is reported as MOTOR_STATUS
+  CURRENT_CONTROL_ERROR (the current loop cannot follow the setpoint), the clamped value
+  as MOTOR_STATUS LAST_SETPOINT (UDP), and measured in the current ADC. Voltage-mode
+  setpoints are refused (not emulated) and counted.
+* **Conversion chain** (§3.3): DAC bits → current (calibrated offset) → joint effort,
+  through the same ``psm_io.json`` as the host; effort 0 with the amplifier off, so
+  gravity-loaded joints fall -- unless ``brakes`` says the joint has a power-off brake,
+  which then holds it (q fixed, q̇ = 0) while its amplifier is off.
+* **Feedback**: 24-bit encoder register (calibration offset, preload, wrap-around and the
+  overflow flag), velocity in counts/s, pot ADC, current ADC with its calibrated offset,
+  STATUS, MOTOR_STATUS and the sysclk timestamp.
+
+Invalid frames never touch the state: the link rejects them (counted by reason) before
+any request reaches the board logic, and so are repeated and older frames.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, NamedTuple, Sequence
+
+from .io_config import (
+    ADC_DAC_MAX,
+    ENCODER_MASK,
+    ENCODER_MIDRANGE,
+    WATCHDOG_TICK_S,
+    ActuatorIo,
+    PsmIoConfig,
+    load_io_config,
+)
+from .link import (
+    CHANNELS,
+    AxisRequest,
+    BoardRequest,
+    ChannelReading,
+    PreloadRequest,
+    ReadRequest,
+    Reading,
+    protocol_of,
+)
+from .plants import make_plant
+from .timing import RoundTripMeter
+from .transport import Transport
+
+#: Time comparisons of the lock-step schedule (k·T sums) differ by rounding only.
+_EPS = 1e-9
+_NOMINAL_ZERO_BITS = 0x8000     # 0 A of a channel without an actuator (nominal offset)
+_JOINTS = 3
+
+
+class AmplifierState(NamedTuple):
+    """The board as the firmware holds it (per-channel tuples are channels 1..4)."""
+
+    time: float
+    power: bool
+    mv_good: bool
+    relay: bool
+    watchdog_timeout: bool
+    watchdog_ticks: int
+    amp_on: tuple[bool, ...]
+    enable_request: tuple[bool, ...]
+    safety_disable: tuple[bool, ...]
+    dac: tuple[int, ...]              #: setpoints as received
+    current_limited: tuple[bool, ...]
+    effort: tuple[float, ...]         #: joint efforts applied over the last step (3)
+    held: tuple[bool, ...]            #: joints held by their brake (3)
+
+
+@dataclass
+class AmplifierCounters:
+    #: DAC setpoints stored (valid command frames with VALID = 1)
+    setpoints: int = 0
+    #: requests not carried out, by reason ("enable_without_power", "voltage_mode")
+    refused: collections.Counter = field(default_factory=collections.Counter)
+    #: setpoints that had to be clamped to the maximum current, per channel
+    clamped: collections.Counter = field(default_factory=collections.Counter)
+    watchdog_trips: int = 0
+    #: current safety check trips, per channel
+    safety_trips: collections.Counter = field(default_factory=collections.Counter)
+    #: feedback samples sent (CAN bursts or UDP responses)
+    samples_sent: int = 0
+
+    def as_dict(self) -> dict:
+        return {"setpoints": self.setpoints, "refused": dict(self.refused),
+                "clamped": {str(k): v for k, v in sorted(self.clamped.items())},
+                "watchdog_trips": self.watchdog_trips,
+                "safety_trips": {str(k): v for k, v in sorted(self.safety_trips.items())},
+                "samples_sent": self.samples_sent}
+
+
+@dataclass
+class _Channel:
+    actuator: ActuatorIo | None
+    joint: int | None                 # plant joint index of the actuator
+    dac: int
+    enable_request: bool = False
+    safety_disable: bool = False
+    current_limited: bool = False
+    current: float = 0.0              # setpoint current after the clamp, A
+    setpoint: int = 0                 # DAC bits of that current
+    error_since: float | None = None  # current check: mismatch seen since
+    encoder_offset: int = 0           # counts added by a preload
+
+
+def _wall_clock() -> Callable[[], float]:
+    start = time.monotonic()
+    return lambda: time.monotonic() - start
+
+
+class EmulatedAmplifier:
+    """One QLA board (4 channels) on ``transport``, driving the PSM plant.
+
+    ``plant``: "python" (:class:`~fgds_fmu.model.plant.PSMPlant`) or "fmu"
+    (``fmus/PSMPlant.fmu``); ``plant_params`` a :class:`~fgds_fmu.model.plant.PlantParams`;
+    ``q0``/``qd0`` the initial joint state (default: (0, 0, 0.12) m at rest, the start
+    values of ``PSMPlant.fmu``). ``clock()`` gives the time in s: pass the simulation clock in a
+    lock-step run (default: wall clock since construction). ``protocol`` "can" or "eth"
+    (default: from the transport). ``meter`` times the CAN exchanges, from a feedback burst
+    to the first command accepted after it.
+
+    The caller drives it: :meth:`start` once, then :meth:`poll` (receive and apply) and
+    :meth:`tick` (advance the plant to ``clock()`` and, on CAN, push a sample). The
+    transport stays the caller's; :meth:`close` releases the plant.
+    """
+
+    def __init__(self, transport: Transport, *, io_config: PsmIoConfig | None = None,
+                 plant: str = "python", plant_params=None, q0: Sequence[float] | None = None,
+                 qd0: Sequence[float] | None = None,
+                 brakes: Sequence[bool] = (False, False, False), mv_good_delay: float = 0.0,
+                 current_check: bool = True, clock: Callable[[], float] | None = None,
+                 protocol: str | None = None, meter: RoundTripMeter | None = None) -> None:
+        self.io = io_config if io_config is not None else load_io_config()
+        if len(self.io.actuators) != _JOINTS:
+            raise ValueError(f"the PSM plant has {_JOINTS} joints, the IO configuration "
+                             f"{len(self.io.actuators)} actuators")
+        brakes = tuple(bool(b) for b in brakes)
+        if len(brakes) != _JOINTS:
+            raise ValueError(f"brakes needs one flag per joint ({_JOINTS}), got {brakes!r}")
+        if not (math.isfinite(mv_good_delay) and mv_good_delay >= 0):
+            raise ValueError(f"mv_good_delay must be >= 0 s, got {mv_good_delay!r}")
+        protocol = protocol or protocol_of(transport)
+        channels = tuple(a.channel for a in self.io.actuators)
+        if protocol == "can":
+            from .can_links import CanAmpLink
+            self._link = CanAmpLink(self.io.board_id, channels)
+        elif protocol == "eth":
+            from .eth_links import EthAmpLink
+            self._link = EthAmpLink(self.io.board_id, channels)
+        else:
+            raise ValueError(f"protocol must be 'can' or 'eth', got {protocol!r}")
+        if plant_params is None:
+            from ..model.plant import PlantParams
+            plant_params = PlantParams()
+        q0 = (0.0, 0.0, 0.12) if q0 is None else tuple(map(float, q0))
+        qd0 = (0.0, 0.0, 0.0) if qd0 is None else tuple(map(float, qd0))
+        self.protocol = protocol
+        self.transport = transport
+        self.plant_kind = plant
+        self.plant_params = plant_params
+        self._plant = make_plant(plant, plant_params, q0, qd0)
+        self._clock = clock if clock is not None else _wall_clock()
+        self._meter = meter
+        self._brakes = brakes
+        self._mv_good_delay = mv_good_delay
+        self._current_check = current_check
+        by_channel = {a.channel: (j, a) for j, a in enumerate(self.io.actuators)}
+        self._channels: dict[int, _Channel] = {}
+        for ch in CHANNELS:
+            joint, act = by_channel.get(ch, (None, None))
+            zero = round(act.current_to_bits.offset) if act else _NOMINAL_ZERO_BITS
+            self._channels[ch] = _Channel(act, joint, zero, setpoint=zero)
+        self._joint_channels = [self._channels[a.channel] for a in self.io.actuators]
+        self._time = self._t0 = 0.0         # the plant's own time starts at 0 at _t0
+        self._power = False
+        self._power_since = 0.0
+        self._relay = False
+        self._watchdog_ticks = self.io.watchdog_ticks
+        self._watchdog_timeout = False
+        self._last_write: float | None = None     # watchdog armed once set
+        self._effort = [0.0] * _JOINTS
+        self._hold: list[float | None] = [None] * _JOINTS
+        self.counters = AmplifierCounters()
+        #: (time, "watchdog" | "safety", channel or 0) of every trip, in order
+        self.trips: list[tuple[float, str, int]] = []
+        self._started = False
+
+    # --- driving ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Power-on: the clock starts here; on CAN the first sample goes out."""
+        if self._started:
+            raise RuntimeError("EmulatedAmplifier.start() called twice")
+        self._started = True
+        self._time = self._t0 = self._clock()
+        self._push()
+
+    def poll(self, timeout: float = 0.0, min_step: float = 0.0) -> int:
+        """Receive and apply every frame that arrives within ``timeout`` s; returns how many.
+
+        A command changes the effort from the instant it arrives: the plant is first
+        advanced to that instant, unless it was advanced less than ``min_step`` s before
+        (real time: the commands of one period arrive microseconds apart, and the plant
+        should not be stepped for each).
+        """
+        self._check_started()
+        recv = self.transport.recv
+        frame = recv(timeout)
+        handled = 0
+        while frame is not None:
+            handled += 1
+            self._handle(frame, min_step)
+            frame = recv(0.0)
+        return handled
+
+    def tick(self, max_age: float = 0.0) -> None:
+        """Advance the plant to ``clock()``; on CAN send the sample taken there.
+
+        ``max_age``: leave the plant alone if it was advanced less than this many s ago
+        (on UDP every read request advances it already).
+        """
+        self._check_started()
+        now = self._clock()
+        if now - self._time >= max_age:
+            self._integrate_to(now)
+        self._push()
+
+    def close(self) -> None:
+        """Release the plant (the transport belongs to the caller)."""
+        self._plant.close()
+
+    def _check_started(self) -> None:
+        if not self._started:
+            raise RuntimeError("call EmulatedAmplifier.start() first")
+
+    # --- state ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._time
+
+    @property
+    def q(self) -> list[float]:
+        return list(self._plant.q)
+
+    @property
+    def qd(self) -> list[float]:
+        return list(self._plant.qd)
+
+    @property
+    def effort(self) -> list[float]:
+        """Joint efforts applied over the last step (N·m, N·m, N)."""
+        return list(self._effort)
+
+    def amp_on_mask(self) -> int:
+        """Amplifiers on now, bit 0 = channel 1."""
+        return sum(1 << (ch - 1) for ch, c in self._channels.items()
+                   if self._amp_on(c, self._time))
+
+    @property
+    def state(self) -> AmplifierState:
+        chans = [self._channels[ch] for ch in CHANNELS]
+        return AmplifierState(
+            self._time, self._power, self._mv_good(self._time), self._relay,
+            self._watchdog_timeout, self._watchdog_ticks,
+            tuple(self._amp_on(c, self._time) for c in chans),
+            tuple(c.enable_request for c in chans), tuple(c.safety_disable for c in chans),
+            tuple(c.dac for c in chans), tuple(c.current_limited for c in chans),
+            tuple(self._effort), tuple(h is not None for h in self._hold))
+
+    def link_counters(self) -> dict:
+        return self._link.counters.as_dict()
+
+    def counters_dict(self) -> dict:
+        return {"link": self.link_counters(), **self.counters.as_dict()}
+
+    # --- board logic ----------------------------------------------------------------------
+    def _mv_good(self, t: float) -> bool:
+        return self._power and t - self._power_since >= self._mv_good_delay - _EPS
+
+    def _amp_on(self, c: _Channel, t: float) -> bool:
+        return (c.enable_request and not c.safety_disable and not self._watchdog_timeout
+                and self._mv_good(t))
+
+    def _handle(self, frame, min_step: float) -> None:
+        requests = self._link.accept(frame)
+        if not requests:
+            return
+        now = self._clock()
+        expiry = self._watchdog_expiry()
+        # Always integrate across a watchdog expiry: a late write must not save the board.
+        if now - self._time >= min_step or (expiry is not None and expiry <= now + _EPS):
+            self._integrate_to(now)
+        write = False
+        for request in requests:
+            kind = type(request)
+            if kind is ReadRequest:
+                self._respond(request)
+                continue
+            write = True
+            if kind is AxisRequest:
+                self._apply_axis(request)
+            elif kind is BoardRequest:
+                self._apply_board(request)
+            elif kind is PreloadRequest:
+                c = self._channels[request.channel]
+                c.encoder_offset += request.counts - self._encoder_counts(c)
+        if write:
+            self._last_write = now
+            if self._meter is not None:
+                self._meter.answered(now)
+
+    def _apply_board(self, r: BoardRequest) -> None:
+        if r.power is True:
+            if not self._power:
+                self._power_since = self._time
+            self._power = True
+            # A power-enable clears the latched watchdog timeout and the safety disables.
+            self._watchdog_timeout = False
+            for c in self._channels.values():
+                c.safety_disable, c.error_since = False, None
+        elif r.power is False:
+            self._power = False
+            for c in self._channels.values():
+                c.enable_request = False
+        if r.relay is not None:
+            self._relay = r.relay
+        if r.watchdog_ticks is not None:
+            self._watchdog_ticks = r.watchdog_ticks
+
+    def _apply_axis(self, r: AxisRequest) -> None:
+        c = self._channels[r.channel]
+        if r.dac is not None:
+            if r.mode != 0:
+                self.counters.refused["voltage_mode"] += 1
+            else:
+                self._set_dac(c, r.channel, r.dac)
+        if r.enable is True:
+            if not self._power:
+                self.counters.refused["enable_without_power"] += 1
+            else:
+                c.enable_request = True
+                # An amplifier enable clears the watchdog latch and its own safety disable.
+                self._watchdog_timeout = False
+                c.safety_disable, c.error_since = False, None
+        elif r.enable is False:
+            c.enable_request = False
+
+    def _set_dac(self, c: _Channel, channel: int, dac: int) -> None:
+        self.counters.setpoints += 1
+        c.dac = dac
+        act = c.actuator
+        if act is None:
+            c.current, c.setpoint, c.current_limited = 0.0, dac, False
+            return
+        current = act.dac_to_current(dac)
+        # Half a DAC bit of slack: the host's own limit, rounded to bits, must pass.
+        limit = act.maximum_current + 0.5 / abs(act.current_to_bits.scale)
+        c.current_limited = abs(current) > limit
+        if c.current_limited:
+            self.counters.clamped[channel] += 1
+            current = math.copysign(act.maximum_current, current)
+            c.setpoint = act.current_to_dac(current).value
+        else:
+            c.setpoint = dac
+        c.current = current
+
+    # --- safety and physics -----------------------------------------------------------
+    def _watchdog_expiry(self) -> float | None:
+        if self._last_write is None or self._watchdog_timeout or not self._watchdog_ticks:
+            return None
+        return self._last_write + self._watchdog_ticks * WATCHDOG_TICK_S
+
+    def _trip_watchdog(self, t: float) -> None:
+        self._watchdog_timeout = True
+        for c in self._channels.values():
+            c.enable_request = False
+        self.counters.watchdog_trips += 1
+        self.trips.append((t, "watchdog", 0))
+
+    def _measured_bits(self, c: _Channel, on: bool) -> int:
+        if c.actuator is None:
+            return _NOMINAL_ZERO_BITS
+        return c.actuator.current_to_adc(c.current if on else 0.0).value
+
+    def _check_current(self, t: float) -> None:
+        io = self.io
+        low, high = io.current_safety_deadband_bits
+        margin = io.current_safety_rail_margin_bits
+        for ch, c in self._channels.items():
+            if not self._amp_on(c, t):
+                c.error_since = None
+                continue
+            measured = self._measured_bits(c, True)
+            mismatch = (abs(measured - c.dac) > io.current_safety_max_error_bits
+                        and not low <= measured <= high
+                        and margin <= c.dac <= ADC_DAC_MAX - margin)
+            if not mismatch:
+                c.error_since = None
+            elif c.error_since is None:
+                c.error_since = t
+            elif t - c.error_since >= io.current_safety_duration_s - _EPS:
+                c.safety_disable, c.enable_request, c.error_since = True, False, None
+                self.counters.safety_trips[ch] += 1
+                self.trips.append((t, "safety", ch))
+
+    def _integrate_to(self, t: float) -> None:
+        while t > self._time + _EPS:
+            t0 = self._time
+            expiry = self._watchdog_expiry()
+            if expiry is not None and expiry <= t0 + _EPS:
+                self._trip_watchdog(t0)
+                continue
+            if self._current_check:
+                self._check_current(t0)
+            t1 = t if expiry is None or expiry >= t - _EPS else expiry
+            self._step_plant(t0, t1)
+            self._time = t1
+
+    def _step_plant(self, t0: float, t1: float) -> None:
+        effort = [0.0] * _JOINTS
+        for j, c in enumerate(self._joint_channels):
+            on = self._amp_on(c, t0)
+            if on:
+                effort[j] = c.actuator.current_to_effort(c.current)
+            if self._brakes[j] and not on:
+                if self._hold[j] is None:
+                    self._hold[j] = self._plant.q[j]
+            else:
+                self._hold[j] = None
+        plant = self._plant
+        self._effort = plant.step(effort, t0 - self._t0, t1 - t0)
+        if not all(map(math.isfinite, plant.q + plant.qd)):
+            raise RuntimeError(f"the plant state became non-finite at t = {t1:.6g} s: "
+                               f"q = {plant.q}, qd = {plant.qd}")
+        if any(h is not None for h in self._hold):
+            # The brake is a constraint: project the held joints back after the step.
+            q, qd = list(plant.q), list(plant.qd)
+            for j, h in enumerate(self._hold):
+                if h is not None:
+                    q[j], qd[j] = h, 0.0
+            plant.set_state(q, qd, t1 - self._t0)
+
+    # --- feedback -------------------------------------------------------------------------
+    def _encoder_counts(self, c: _Channel) -> int:
+        """Signed counter value relative to the 0x800000 preload."""
+        if c.actuator is None:
+            return c.encoder_offset
+        return c.actuator.position_to_counts(self._plant.q[c.joint]) + c.encoder_offset
+
+    def _reading(self) -> Reading:
+        t = self._time
+        q_all, qd_all = self._plant.q, self._plant.qd
+        board_on = self._mv_good(t) and not self._watchdog_timeout
+        channels = {}
+        for ch, c in self._channels.items():
+            on = board_on and c.enable_request and not c.safety_disable    # _amp_on
+            act = c.actuator
+            if act is None:
+                counts, velocity, since, pot = c.encoder_offset, 0.0, math.inf, 0
+            else:
+                q, qd = q_all[c.joint], qd_all[c.joint]
+                # The IO configuration's encoder line, kept unrounded for the edge timing.
+                exact = act.bits_to_position.invert(q) + c.encoder_offset
+                counts = round(exact)
+                velocity = act.velocity_to_counts_per_s(qd)
+                # The last edge was the integer count just passed in the direction of motion.
+                part = exact - math.floor(exact) if velocity > 0 else math.ceil(exact) - exact
+                since = part / abs(velocity) if velocity else math.inf
+                pot = act.position_to_pot(q).value
+            channels[ch] = ChannelReading(
+                encoder=(counts + ENCODER_MIDRANGE) & ENCODER_MASK,
+                overflow=not -ENCODER_MIDRANGE <= counts < ENCODER_MIDRANGE,
+                velocity=velocity, since_edge_s=since, pot=pot,
+                current=self._measured_bits(c, on), amp_status=on,
+                enable_request=c.enable_request, safety_amp_disable=c.safety_disable,
+                current_limited=c.current_limited, setpoint=c.setpoint)
+        return Reading(t, self._power, self._mv_good(t), self._relay, self._watchdog_timeout,
+                       channels)
+
+    def _push(self) -> None:
+        if not self._link.pushes_feedback:
+            return
+        for frame in self._link.feedback(self._reading()):
+            self.transport.send(frame)
+        self.counters.samples_sent += 1
+        if self._meter is not None:
+            self._meter.opened(self._clock())
+
+    def _respond(self, request: ReadRequest) -> None:
+        for packet in self._link.response(self._reading(), request):
+            self.transport.send(packet)
+        self.counters.samples_sent += 1

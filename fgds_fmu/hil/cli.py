@@ -1,0 +1,231 @@
+"""The HIL subcommands of ``fgds``: ``hil`` (both sides), ``amp`` and ``adapter`` (one side).
+
+``fgds_fmu/cli.py`` registers them with :func:`add_commands`; every command function takes
+the parsed arguments and returns an exit code, and raises ``ValueError`` with a one-line
+message on bad input (printed as ``fgds <command>: error: ...``).
+``python -m fgds_fmu.hil.cli`` runs the same three commands on their own.
+
+Transports: ``virtual`` (python-can, in one process), ``udp`` (FireWire-over-UDP on
+127.0.0.1) or any python-can interface name (``socketcan``, ``pcan``, ``udp_multicast``,
+...) with ``--channel``. UDP addresses: ``--bind`` defaults to 127.0.0.1 (for ``amp``
+port 1394, the FPGA's, when free, else an ephemeral port; for ``adapter`` an ephemeral
+port); ``--peer`` is the other side and required for both stand-alone UDP commands, since
+a UDP endpoint only listens to its peer.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+
+_CONTROLLERS = ("fgds", "ctm", "pid")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (0 < value < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _common(parser: argparse.ArgumentParser, *, duration_default: float | None) -> None:
+    parser.add_argument("--transport", default="virtual",
+                        help="virtual, udp or a python-can interface (default: virtual)")
+    parser.add_argument("--channel", help="python-can channel (virtual: a private one)")
+    parser.add_argument("--rate", type=_positive_float, default=1000.0,
+                        help="control rate in Hz (default 1000; dVRK's arm rate is 1500)")
+    parser.add_argument("--duration", type=_positive_float, default=duration_default,
+                        help="s" + (f" (default {duration_default:g})" if duration_default
+                                    else " (default: until interrupted)"))
+    parser.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def add_commands(subparsers) -> None:
+    """Register ``hil``, ``amp`` and ``adapter`` on an argparse subparsers object."""
+    from .plants import PLANT_KINDS
+    from .session import MODES
+
+    h = subparsers.add_parser(
+        "hil", help="controller and emulated amplifier over a CAN or UDP link",
+        description="Run the emulated QLA amplifier (with the PSM plant) and the controller "
+                    "adapter in one process over a real transport and report tracking, "
+                    "fault and reject counters (and timing in real time).")
+    _common(h, duration_default=10.0)
+    h.add_argument("--mode", choices=MODES, default="lockstep",
+                   help="lockstep: simulated time, deterministic; realtime: wall clock")
+    h.add_argument("--controller", choices=_CONTROLLERS, default="fgds")
+    h.add_argument("--plant", choices=PLANT_KINDS, default="python",
+                   help="python: fgds_fmu.model.plant; fmu: fmus/PSMPlant.fmu")
+    h.add_argument("--faults", default="",
+                   help="e.g. drop=0.05,dup=0.05,reorder=0.05,corrupt=0.05,blackout=1@0.05")
+    h.add_argument("--seed", type=int, default=0, help="fault injection seed (default 0)")
+    h.add_argument("--log", help="write the adapter's CAN frames (.log candump, .asc, .blf)")
+    h.set_defaults(func=cmd_hil)
+
+    a = subparsers.add_parser(
+        "amp", help="only the emulated amplifier, for another process or tool",
+        description="Run the emulated QLA amplifier with the PSM plant in real time.")
+    _common(a, duration_default=None)
+    a.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1:1394 if free)")
+    a.add_argument("--peer", help="UDP HOST:PORT of the host (required on udp)")
+    a.add_argument("--plant", choices=PLANT_KINDS, default="python")
+    a.set_defaults(func=cmd_amp)
+
+    d = subparsers.add_parser(
+        "adapter", help="only the controller side, against a link",
+        description="Run the controller adapter in real time against an amplifier on a "
+                    "link: the same code on virtual, socketcan, pcan, ... or a UDP socket.")
+    _common(d, duration_default=10.0)
+    d.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1, ephemeral port)")
+    d.add_argument("--peer", help="UDP HOST:PORT of the amplifier (required on udp)")
+    d.add_argument("--controller", choices=_CONTROLLERS, default="fgds")
+    d.set_defaults(func=cmd_adapter)
+
+
+# --- hil --------------------------------------------------------------------------------
+
+def cmd_hil(args) -> int:
+    from .session import open_session
+
+    with open_session(args.transport, channel=args.channel, mode=args.mode, rate=args.rate,
+                      controller=args.controller, plant=args.plant, faults=args.faults,
+                      seed=args.seed, log=args.log) as session:
+        run = session.run(args.duration)
+    summary = run.summary()
+    summary.update(transport=args.transport, controller=args.controller, plant=args.plant)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"fgds hil: {run.mode}, {args.transport} ({run.protocol}), {args.controller}, "
+          f"plant {args.plant}: {summary['cycles']} cycles at {args.rate:g} Hz")
+    rms = summary["rms_joint_error"]
+    tip = summary["rms_tip_error_m"]
+    print(f"  RMS joint error {rms[0]:.3e} rad {rms[1]:.3e} rad {rms[2]:.3e} m; "
+          f"RMS tip error X/Y/Z {tip[0]:.5f} {tip[1]:.5f} {tip[2]:.5f} m")
+    for side in ("adapter", "amplifier"):
+        print(f"  {side}: " + _counters_line(summary[side]))
+    if summary["watchdog_trips"] or summary["safety_trips"] or summary["disables"]:
+        print(f"  watchdog trips at {summary['watchdog_trips']} s; safety trips "
+              f"{summary['safety_trips']}; adapter disables {summary['disables']}")
+    for name, counts in summary.get("faults", {}).items():
+        injected = {k: v for k, v in counts.items() if v and k not in ("frames", "delivered")}
+        print(f"  injected {name.replace('_', ' ')}: {injected} of {counts['frames']} frames")
+    if "timing" in summary:
+        print("  " + _timing_line(summary["timing"]))
+    return 0
+
+
+def _counters_line(side: dict) -> str:
+    link = side["link"]
+    parts = [f"accepted {link['accepted']}/{link['received']}",
+             f"rejected {link['rejected_total']} {link['rejected'] or ''}".rstrip(),
+             f"duplicate {link['duplicate']}", f"stale {link['stale']}",
+             f"lost {link['lost']} in {link['gaps']} gaps"]
+    if "missed" in side:
+        parts += [f"missed periods {side['missed']}", f"saturated {side['saturated']}"]
+    else:
+        parts += [f"clamped {side['clamped']}", f"refused {side['refused']}"]
+    return ", ".join(parts)
+
+
+def _timing_line(timing: dict) -> str:
+    jitter, latency = timing["period_jitter"], timing["latency"]
+    text = (f"timing: overruns {timing['overruns']} ({timing['overrun_percent']:.2f} %), "
+            f"period jitter p50 {jitter['p50_us']:.0f} us p99 {jitter['p99_us']:.0f} us")
+    if latency:
+        text += (f", command-to-feedback p50 {latency['p50_us']:.0f} us "
+                 f"p99 {latency['p99_us']:.0f} us")
+    return text
+
+
+# --- amp --------------------------------------------------------------------------------
+
+def cmd_amp(args) -> int:
+    from .loop import serve_amplifier
+    from .session import open_amplifier
+
+    amplifier = open_amplifier(args.transport, channel=args.channel, bind=args.bind,
+                               peer=args.peer, plant=args.plant)
+    transport = amplifier.transport
+    where = (f"udp {transport.local_address[0]}:{transport.local_address[1]}, peer "
+             f"{transport.peer[0]}:{transport.peer[1]}" if amplifier.protocol == "eth"
+             else f"{args.transport} channel {args.channel}")
+    print(f"fgds amp: emulated QLA board {amplifier.io.board_id} on {where}", flush=True)
+    stop = threading.Event()
+    timer = threading.Timer(args.duration, stop.set) if args.duration else None
+    try:
+        if timer is not None:
+            timer.start()
+        serve_amplifier(amplifier, 1.0 / args.rate, stop)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if timer is not None:
+            timer.cancel()
+        amplifier.close()
+        transport.close()
+    counters = amplifier.counters_dict()
+    if args.json:
+        print(json.dumps({"amplifier": counters, "trips": amplifier.trips}, indent=2))
+    else:
+        print("  amplifier: " + _counters_line(counters))
+    return 0
+
+
+# --- adapter ----------------------------------------------------------------------------
+
+def cmd_adapter(args) -> int:
+    import numpy as np
+
+    from .loop import drive_adapter
+    from .session import open_adapter
+    from .timing import RoundTripMeter
+
+    meter = RoundTripMeter() if args.transport == "udp" else None
+    adapter = open_adapter(args.transport, channel=args.channel, bind=args.bind,
+                           peer=args.peer, controller=args.controller, rate=args.rate,
+                           meter=meter)
+    errors = []
+
+    def on_cycle(cycle) -> None:
+        if cycle.fresh:
+            errors.append(cycle.q - cycle.q_ref)
+
+    try:
+        stats = drive_adapter(adapter, 1.0 / args.rate, args.duration, on_cycle)
+        adapter.power_off()
+    finally:
+        adapter.transport.close()
+    rms = np.sqrt(np.mean(np.square(errors), axis=0)).tolist() if errors else None
+    summary = {"state": adapter.state.value, "reason": adapter.reason,
+               "rms_joint_error_measured": rms, "adapter": adapter.counters_dict(),
+               "timing": {**stats, "latency": meter.stats() if meter else None}}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"fgds adapter: {args.controller} on {args.transport}, {stats['cycles']} cycles; "
+          f"last state {summary['state']} ({summary['reason'] or 'no disable'})")
+    if rms:
+        print(f"  RMS joint error (measured) {rms[0]:.3e} rad {rms[1]:.3e} rad {rms[2]:.3e} m")
+    print("  adapter: " + _counters_line(summary["adapter"]))
+    return 0
+
+
+def main(argv=None) -> int:
+    """``python -m fgds_fmu.hil.cli {hil,amp,adapter} ...``, with fgds's error style."""
+    parser = argparse.ArgumentParser(prog="fgds")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, OSError) as exc:
+        print(f"fgds {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,312 @@
+"""The FireWire-over-UDP protocol (``interfaces/qla_ethernet.md``) as seen by both sides.
+
+Exchange per period, host-clocked as in the dVRK IO loop (``shared/reference/dvrk_psm.md``
+§3.1, §4.5): the host sends a block read request, the FPGA answers at once with the
+32-quadlet real-time block, the host computes and sends the 6-quadlet block write. The
+watchdog period is a quadlet write to register 3, the encoder preload one to channel
+register 4.
+
+Bit positions come from ``interfaces/qla_ethernet.json`` through the codec's layout, read
+once into (shift, mask) pairs so that packing a response costs shifts and ORs only.
+"""
+from __future__ import annotations
+
+from .eth_codec import (
+    BlockReadRequest,
+    BlockReadResponse,
+    BlockWrite,
+    EthLayout,
+    ExtraData,
+    PacketError,
+    QlaEthCodec,
+    QuadletWrite,
+    RealtimeRead,
+)
+from .io_config import (
+    ENCODER_MIDRANGE,
+    ENCODER_PERIOD_MAX,
+    SYSCLK_HZ,
+    counts_per_s_to_encoder_period,
+    encoder_period_to_counts_per_s,
+)
+from .link import (
+    CHANNELS,
+    AxisRequest,
+    BoardRequest,
+    ChannelReading,
+    LinkCounters,
+    PreloadRequest,
+    ReadRequest,
+    Reading,
+    Request,
+    sum_sequence_counters,
+)
+from .sequence import SeqClass, SequenceCounter, SequenceTracker
+
+_U32_MAX = 0xFFFFFFFF
+
+
+class _Bits:
+    """Field (shift, mask) pairs of one register of the layout, as attributes."""
+
+    def __init__(self, layout: EthLayout, register: str) -> None:
+        for name, f in layout.registers[register].fields.items():
+            setattr(self, name, (f.low, f.mask))
+
+
+def _get(word: int, field: tuple[int, int]) -> int:
+    return (word >> field[0]) & field[1]
+
+
+def _put(value: int, field: tuple[int, int]) -> int:
+    return (value & field[1]) << field[0]
+
+
+class _Registers:
+    """The registers both sides pack or unpack."""
+
+    def __init__(self, layout: EthLayout) -> None:
+        for name in ("STATUS", "DIGIN", "ADC", "ENC_POSITION", "ENC_PERIOD", "ENC_QTR",
+                     "RUN_COUNTER", "MOTOR_STATUS", "DAC_COMMAND", "BOARD_CONTROL",
+                     "STATUS_WRITE", "WATCHDOG", "ENC_PRELOAD"):
+            setattr(self, name, _Bits(layout, name))
+
+
+class EthAmpLink:
+    """FPGA side: requests in, block read responses out."""
+
+    pushes_feedback = False
+
+    def __init__(self, board_id: int, channels: tuple[int, ...],
+                 layout: EthLayout | None = None) -> None:
+        self.codec = QlaEthCodec(board_id, layout=layout)
+        self.channels = tuple(channels)
+        lay = self.codec.layout
+        self._r = _Registers(lay)
+        self._writes = lay.quadlet_writes
+        # One counter per request kind, as the host keeps one label counter per kind.
+        self._trackers = {kind: SequenceTracker(lay.tl_bits)
+                          for kind in (BlockReadRequest, QuadletWrite, BlockWrite)}
+        self._counters = LinkCounters()
+        self._board_id = board_id
+        self._last_read: float | None = None
+
+    @property
+    def counters(self) -> LinkCounters:
+        sum_sequence_counters(list(self._trackers.values()), self._counters)
+        return self._counters
+
+    def accept(self, packet: bytes) -> tuple[Request, ...] | None:
+        """Requests of one received packet; None if it is invalid, a repeat or older."""
+        counters = self._counters
+        counters.received += 1
+        try:
+            req = self.codec.decode_request(packet)
+        except PacketError as exc:
+            counters.rejected[exc.reason] += 1
+            return None
+        if self._trackers[type(req)].classify(req.tl) is not SeqClass.NEW:
+            return None
+        counters.accepted += 1
+        r = self._r
+        if type(req) is BlockReadRequest:
+            return (ReadRequest(req.tl),)
+        if type(req) is QuadletWrite:
+            name, channel, _ = self._writes[req.address]
+            if name == "WATCHDOG":
+                return (BoardRequest(watchdog_ticks=_get(req.value, r.WATCHDOG.PERIOD)),)
+            if name == "ENC_PRELOAD":
+                counts = _get(req.value, r.ENC_PRELOAD.PRELOAD) - ENCODER_MIDRANGE
+                return (PreloadRequest(channel, counts),)
+            return (self._board(req.value, r.STATUS_WRITE),)
+        requests: list[Request] = []
+        dac = r.DAC_COMMAND
+        for channel, word in zip(CHANNELS, req.dac):
+            valid, mask = _get(word, dac.VALID), _get(word, dac.ENABLE_MASK)
+            if valid or mask:
+                requests.append(AxisRequest(channel, _get(word, dac.DAC) if valid else None,
+                                            bool(_get(word, dac.ENABLE)) if mask else None,
+                                            _get(word, dac.CONTROL_MODE)))
+        board = self._board(req.control, r.BOARD_CONTROL)
+        if board != BoardRequest():
+            # Board control is applied first, as the FPGA does with its control quadlet: a
+            # power-enable in the same write lets the enables of this write take effect.
+            requests.insert(0, board)
+        return tuple(requests)
+
+    @staticmethod
+    def _board(word: int, bits: _Bits) -> BoardRequest:
+        # DOUT_CFG_RESET and the other resets of BOARD_CONTROL are not emulated.
+        power = bool(_get(word, bits.PWR_ENABLE)) if _get(word, bits.PWR_ENABLE_MASK) else None
+        relay = (bool(_get(word, bits.SAFETY_RELAY))
+                 if _get(word, bits.SAFETY_RELAY_MASK) else None)
+        return BoardRequest(power, relay)
+
+    def response(self, reading: Reading, request: ReadRequest) -> list[bytes]:
+        """The block read response to ``request`` with the sample ``reading``."""
+        r = self._r
+        elapsed = reading.clock - (0.0 if self._last_read is None else self._last_read)
+        self._last_read = reading.clock
+        # Ticks since the previous read; the counter clears on read and the host adds 1.
+        timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
+        enabled, safety = reading.amp_enabled_mask, reading.safety_mask
+        s = r.STATUS
+        status = (_put(4, s.NUM_CHANNELS) | _put(self._board_id, s.BOARD_ID)
+                  | _put(reading.watchdog_timeout, s.WATCHDOG_TIMEOUT) | _put(1, s.QUAD_DAC)
+                  | _put(reading.mv_good, s.MV_GOOD) | _put(reading.power, s.PWR_ENABLE)
+                  | _put(reading.relay, s.RELAY_FB) | _put(reading.relay, s.RELAY_ON)
+                  | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
+                  | _put(enabled, s.AMP_ENABLED))
+        digin = _put(reading.mv_good, r.DIGIN.MV_FB)
+        # Shifts as locals: this runs once per period for 4 channels x 7 quadlets.
+        pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
+        pos_s, ovf_s = r.ENC_POSITION.POSITION[0], r.ENC_POSITION.OVERFLOW[0]
+        per_s, dir_s, pov_s = (r.ENC_PERIOD.PERIOD[0], r.ENC_PERIOD.DIRECTION[0],
+                               r.ENC_PERIOD.OVERFLOW[0])
+        qtr_s, qdir_s, qov_s = r.ENC_QTR.PERIOD[0], r.ENC_QTR.DIRECTION[0], r.ENC_QTR.OVERFLOW[0]
+        run_s, run_ov = r.RUN_COUNTER.TIME[0], _put(1, r.RUN_COUNTER.OVERFLOW)
+        m = r.MOTOR_STATUS
+        on_s, req_s, lim_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+                                            m.CURRENT_CONTROL_ERROR[0],
+                                            m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
+        adc, pos, period, qtr, run, mstat = [], [], [], [], [], []
+        for ch in CHANNELS:
+            c = reading.channels[ch]
+            adc.append(c.pot << pot_s | c.current << cur_s)
+            pos.append(c.encoder << pos_s | c.overflow << ovf_s)
+            ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
+            period.append(ticks << per_s | direction << dir_s | overflow << pov_s)
+            # Constant velocity over the last cycle: each quarter took a quarter period.
+            qtr.append((ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s)
+            since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
+            run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
+                       else ENCODER_PERIOD_MAX << run_s | run_ov)
+            mstat.append(c.amp_status << on_s | c.enable_request << req_s
+                         | c.current_limited << lim_s | c.safety_amp_disable << saf_s
+                         | c.setpoint << set_s)
+        data = RealtimeRead(timestamp, status, digin, 0, tuple(adc), tuple(pos), tuple(period),
+                            tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
+        errors = sum(self._counters.rejected.values())
+        extra = ExtraData(0, self.codec.bus_generation, 0, errors & 0xFF, 0, 0)
+        return [self.codec.encode_block_read_response(request.tl, data, extra)]
+
+
+class EthHostLink:
+    """Host side: one block read per cycle, block writes and quadlet writes out."""
+
+    def __init__(self, board_id: int, channels: tuple[int, ...],
+                 layout: EthLayout | None = None) -> None:
+        self.codec = QlaEthCodec(board_id, layout=layout)
+        self.channels = tuple(channels)
+        lay = self.codec.layout
+        self._r = _Registers(lay)
+        self._watchdog_address = next(a for a, (name, _, _) in lay.quadlet_writes.items()
+                                      if name == "WATCHDOG")
+        self._read_tl = SequenceCounter(lay.tl_bits)
+        self._write_tl = SequenceCounter(lay.tl_bits)
+        self._quadlet_tl = SequenceCounter(lay.tl_bits)
+        self._tracker = SequenceTracker(lay.tl_bits)
+        self._counters = LinkCounters()
+        self._pending: int | None = None     # label of the outstanding read request
+        self._sample: Reading | None = None
+        self._clock = 0.0
+        #: valid, new responses to an earlier request than the outstanding one (too late)
+        self.unexpected_label = 0
+
+    @property
+    def counters(self) -> LinkCounters:
+        sum_sequence_counters([self._tracker], self._counters)
+        return self._counters
+
+    def open_cycle(self) -> list[bytes]:
+        """The block read request of this cycle; an unanswered earlier one is abandoned."""
+        tl = self._read_tl.next()
+        self._pending = tl
+        return [self.codec.encode_block_read_request(tl)]
+
+    def accept(self, packet: bytes) -> bool:
+        """Decode one response; True if it answers the outstanding request."""
+        counters = self._counters
+        counters.received += 1
+        try:
+            response = self.codec.decode_response(packet)
+        except PacketError as exc:
+            counters.rejected[exc.reason] += 1
+            return False
+        if self._tracker.classify(response.tl) is not SeqClass.NEW:
+            return False
+        if response.tl != self._pending:
+            self.unexpected_label += 1
+            return False
+        counters.accepted += 1
+        self._pending = None
+        self._sample = self._reading(response)
+        return True
+
+    def take_sample(self) -> Reading | None:
+        sample, self._sample = self._sample, None
+        return sample
+
+    def _reading(self, response: BlockReadResponse) -> Reading:
+        r, d = self._r, response.data
+        self._clock += (d.timestamp + 1) / SYSCLK_HZ
+        s = d.status
+        pos_s, pos_m = r.ENC_POSITION.POSITION
+        ovf_s = r.ENC_POSITION.OVERFLOW[0]
+        per_s, per_m = r.ENC_PERIOD.PERIOD
+        dir_s, pov_s, chg_s = (r.ENC_PERIOD.DIRECTION[0], r.ENC_PERIOD.OVERFLOW[0],
+                               r.ENC_PERIOD.DIRECTION_CHANGE[0])
+        run_s, run_m = r.RUN_COUNTER.TIME
+        run_ov = r.RUN_COUNTER.OVERFLOW[0]
+        pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
+        m = r.MOTOR_STATUS
+        on_s, req_s, saf_s, lim_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+                                     m.SAFETY_AMP_DISABLE[0], m.CURRENT_CONTROL_ERROR[0])
+        set_s, set_m = m.LAST_SETPOINT
+        channels = {}
+        for i, ch in enumerate(CHANNELS):
+            if ch not in self.channels:
+                continue
+            period, mstat, run, adc = (d.enc_period[i], d.motor_status[i], d.run_counter[i],
+                                       d.adc[i])
+            velocity = encoder_period_to_counts_per_s(
+                period >> per_s & per_m, bool(period >> dir_s & 1), bool(period >> pov_s & 1),
+                bool(period >> chg_s & 1))
+            channels[ch] = ChannelReading(
+                encoder=d.enc_position[i] >> pos_s & pos_m,
+                overflow=bool(d.enc_position[i] >> ovf_s & 1), velocity=velocity,
+                since_edge_s=None if run >> run_ov & 1 else (run >> run_s & run_m) / SYSCLK_HZ,
+                pot=adc >> pot_s & 0xFFFF, current=adc >> cur_s & 0xFFFF,
+                amp_status=bool(mstat >> on_s & 1), enable_request=bool(mstat >> req_s & 1),
+                safety_amp_disable=bool(mstat >> saf_s & 1),
+                current_limited=bool(mstat >> lim_s & 1), setpoint=mstat >> set_s & set_m)
+        st = r.STATUS
+        return Reading(self._clock, bool(_get(s, st.PWR_ENABLE)), bool(_get(s, st.MV_GOOD)),
+                       bool(_get(s, st.RELAY_ON)), bool(_get(s, st.WATCHDOG_TIMEOUT)), channels)
+
+    def command_frames(self, board: BoardRequest | None,
+                       axes: list[AxisRequest]) -> list[bytes]:
+        """A watchdog quadlet write (if ``board`` sets it), then the real-time block write."""
+        r = self._r
+        packets = []
+        if board is not None and board.watchdog_ticks is not None:
+            packets.append(self.codec.encode_quadlet_write(
+                self._quadlet_tl.next(), self._watchdog_address,
+                _put(board.watchdog_ticks, r.WATCHDOG.PERIOD)))
+        words = [0] * len(CHANNELS)
+        d = r.DAC_COMMAND
+        for axis in axes:
+            word = _put(axis.mode, d.CONTROL_MODE)
+            if axis.dac is not None:
+                word |= _put(1, d.VALID) | _put(axis.dac, d.DAC)
+            if axis.enable is not None:
+                word |= _put(1, d.ENABLE_MASK) | _put(axis.enable, d.ENABLE)
+            words[axis.channel - 1] = word
+        b = r.BOARD_CONTROL
+        control = 0
+        if board is not None and board.power is not None:
+            control |= _put(1, b.PWR_ENABLE_MASK) | _put(board.power, b.PWR_ENABLE)
+        if board is not None and board.relay is not None:
+            control |= _put(1, b.SAFETY_RELAY_MASK) | _put(board.relay, b.SAFETY_RELAY)
+        packets.append(self.codec.encode_block_write(self._write_tl.next(), words, control))
+        return packets

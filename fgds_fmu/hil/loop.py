@@ -1,0 +1,345 @@
+"""The two ways to run an amplifier and an adapter together: lock-step and real time.
+
+**Lock-step** (:func:`run_lockstep`): simulated time, one thread, deterministic and as fast
+as the code runs. Period k at t_k = k·T, in this order:
+
+1. the adapter opens the exchange (UDP: block read request);
+2. the amplifier receives (UDP: answers with the sample at t_k);
+3. the adapter receives the sample at t_k, steps the controller and sends its command;
+4. the amplifier receives and applies the command;
+5. the clock moves to t_(k+1); the amplifier integrates the plant over [t_k, t_(k+1)]
+   (watchdog and current check on the simulated clock) and, on CAN, pushes the sample
+   at t_(k+1).
+
+That is the timing of :func:`fgds_fmu.sim.simulate` (the controller sees q(t_k), its
+effort is held over [t_k, t_(k+1)]), so both loops can be compared step by step. Before a
+side receives, the driver waits until every frame the other side's transport sent has
+reached it (UDP loopback delivers within the ``sendto`` call on Linux, so this normally
+costs nothing), so faults come only from a fault injector, never from scheduling.
+
+**Real time** (:func:`run_realtime`): wall-clock period T, the amplifier in its own thread.
+Who owns the clock depends on the protocol: on CAN the amplifier samples every T
+(:class:`~fgds_fmu.hil.timing.Periodic`, between deadlines it blocks in ``recv``) and the
+adapter answers each burst; on UDP the adapter runs the dVRK IO loop every T (read
+request, wait for the response, compute, write) and the amplifier answers reads at once,
+integrating its plant up to the instant of each request. Deadlines are absolute; a late
+cycle skips the deadlines it missed instead of running them back to back.
+
+Timing statistics of a real-time run (``HilRun.timing``):
+
+* ``overruns``: control periods lost -- CAN: samples that got no command before the next
+  sample, plus amplifier ticks that started more than a period late; UDP: adapter cycles
+  that ended after their next deadline, plus read requests not answered within the cycle.
+  Periods in which the adapter is disabled (and so sends nothing) are not counted;
+* ``period_jitter``: |interval between consecutive control cycles − T|;
+* ``latency`` (command-to-feedback): one exchange through the link and back, timed by the
+  side that opens it -- CAN: from the amplifier pushing a sample to it accepting the next
+  command (two link hops plus the controller step); UDP: from the read request to its
+  response (two link hops). The exchange after an unanswered one is not sampled, since
+  its answer may be the late one.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..model.kinematics import tip_position_fast
+from ..sim import BASE_FIELDS, SimResult
+from .adapter import AdapterState, ControllerAdapter, Cycle
+from .amplifier import EmulatedAmplifier
+from .link import base_transport
+from .timing import Periodic, RoundTripMeter, percentiles_us
+
+#: How long the lock-step driver waits for frames already sent to reach the other side.
+SETTLE_TIMEOUT_S = 1.0
+_STATE_CODES = {AdapterState.ENABLING: 0, AdapterState.ENABLED: 1, AdapterState.DISABLED: 2}
+_EXTRA_FIELDS = ([(f"q_meas[{i}]", u) for i, u in ((1, "rad"), (2, "rad"), (3, "m"))]
+                 + [(f"qd_meas[{i}]", u) for i, u in ((1, "rad/s"), (2, "rad/s"), (3, "m/s"))]
+                 + [("fresh", "1"), ("adapter_state", "0 enabling|1 enabled|2 disabled"),
+                    ("amp_on", "mask")])
+
+
+class SimClock:
+    """The simulated time of a lock-step run, in s; the driver sets ``t``."""
+
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class WallClock:
+    """Monotonic seconds since ``restart()`` (or construction)."""
+
+    def __init__(self) -> None:
+        self.restart()
+
+    def restart(self) -> None:
+        self._start = time.monotonic()
+
+    def __call__(self) -> float:
+        return time.monotonic() - self._start
+
+
+@dataclass
+class HilRun:
+    """What a HIL run produced: the time series and everything counted on the way."""
+
+    result: SimResult             #: one row per control period, the fields of fgds_fmu.sim
+    mode: str
+    protocol: str
+    period: float
+    amplifier: dict               #: counters of the amplifier (link + board)
+    adapter: dict                 #: counters of the adapter (link + control)
+    trips: list                   #: (time, "watchdog" | "safety", channel) of the amplifier
+    disables: list                #: (time, reason) of the adapter
+    timing: dict | None = None    #: real-time statistics
+    faults: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """JSON-ready figures: RMS tracking errors, counters, trips, timing."""
+        r = self.result
+        out = {"mode": self.mode, "protocol": self.protocol, "period_s": self.period,
+               "cycles": len(r.data), "q_source": r.meta.get("q_source"),
+               "rms_joint_error": r.rms_joint_error().tolist(),
+               "rms_tip_error_m": r.rms_tip_error().tolist(),
+               "amplifier": self.amplifier, "adapter": self.adapter,
+               "watchdog_trips": [t for t, kind, _ in self.trips if kind == "watchdog"],
+               "safety_trips": [[t, ch] for t, kind, ch in self.trips if kind == "safety"],
+               "disables": [[t, reason] for t, reason in self.disables]}
+        if self.faults:
+            out["faults"] = self.faults
+        if self.timing is not None:
+            out["timing"] = self.timing
+        return out
+
+
+class _Recorder:
+    """Preallocated rows of a run; columns as in fgds_fmu.sim plus the HIL extras."""
+
+    def __init__(self, n: int) -> None:
+        self.rows = np.zeros((n, 31))
+        self.k = 0
+        self.disables: list[tuple[float, str]] = []
+        self._disabled = False
+
+    def add(self, cycle: Cycle, q, qd, applied, amp_on: int, reason: str) -> None:
+        if self.k == len(self.rows):
+            self.rows = np.concatenate([self.rows, np.zeros_like(self.rows)])
+        row = self.rows[self.k]
+        self.k += 1
+        row[0] = cycle.time
+        row[1:4], row[4:7], row[7:10] = cycle.q_ref, cycle.qd_ref, cycle.qdd_ref
+        row[10:13], row[13:16], row[16:19], row[19:22] = q, qd, cycle.tau, applied
+        row[22:25], row[25:28] = cycle.q, cycle.qd
+        row[28], row[29], row[30] = cycle.fresh, _STATE_CODES[cycle.state], amp_on
+        disabled = cycle.state is AdapterState.DISABLED
+        if disabled and not self._disabled:
+            self.disables.append((cycle.time, reason))
+        self._disabled = disabled
+
+    def result(self, plant_params, meta: dict) -> SimResult:
+        from ..model.plant import PSMPlant
+
+        rows = self.rows[:self.k]
+        plant = PSMPlant(plant_params)
+        tool = plant_params.tool_offset
+        names = [n for n, _ in BASE_FIELDS] + [n for n, _ in _EXTRA_FIELDS]
+        data = np.zeros(len(rows), dtype=[(n, float) for n in names])
+        cols = {"time": 0}
+        for base, start in (("q_ref", 1), ("qd_ref", 4), ("qdd_ref", 7), ("q", 10),
+                            ("qd", 13), ("tau", 16), ("tau_applied", 19), ("q_meas", 22),
+                            ("qd_meas", 25)):
+            for i in range(3):
+                cols[f"{base}[{i + 1}]"] = start + i
+        cols.update(fresh=28, adapter_state=29, amp_on=30)
+        for name, col in cols.items():
+            data[name] = rows[:, col]
+        for i, (ref, q) in enumerate(zip(rows[:, 1:4], rows[:, 10:13])):
+            data[i]["x_tip_ref[1]"], data[i]["x_tip_ref[2]"], data[i]["x_tip_ref[3]"] = \
+                tip_position_fast(ref, tool)
+            data[i]["x_tip[1]"], data[i]["x_tip[2]"], data[i]["x_tip[3]"] = \
+                tip_position_fast(q, tool)
+            data[i]["E_mech"] = plant.energy(q, rows[i, 13:16])
+        units = dict(BASE_FIELDS) | dict(_EXTRA_FIELDS)
+        return SimResult(data, units, meta)
+
+
+def _settle(poll: Callable[[float], object], sender, receiver) -> bool:
+    """Poll until the receiver's transport got as many frames as the sender's sent."""
+    tx, rx = base_transport(sender).counters, base_transport(receiver).counters
+    deadline = time.monotonic() + SETTLE_TIMEOUT_S
+    poll(0.0)
+    while rx.received + rx.dropped < tx.sent:
+        if time.monotonic() > deadline:
+            return False
+        poll(0.001)
+    return True
+
+
+def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, duration: float,
+                 period: float, clock: SimClock,
+                 hook: Callable[[int, float], None] | None = None) -> HilRun:
+    """Run ``duration`` s of simulated time; both sides must use ``clock``.
+
+    ``hook(k, t_k)`` is called at the start of every period (tests use it to act at a
+    given time, e.g. :meth:`ControllerAdapter.re_enable`).
+    """
+    n = _periods(duration, period)
+    recorder = _Recorder(n)
+    amp_tx, host_tx = amplifier.transport, adapter.transport
+    settle_failures = 0
+    clock.t = 0.0
+    amplifier.start()
+    for k in range(n):
+        t = k * period
+        clock.t = t
+        if hook is not None:
+            hook(k, t)
+        adapter.open_cycle()
+        settle_failures += not _settle(amplifier.poll, host_tx, amp_tx)
+        settle_failures += not _settle(adapter.poll, amp_tx, host_tx)
+        q, qd = amplifier.q, amplifier.qd
+        cycle = adapter.control()
+        settle_failures += not _settle(amplifier.poll, host_tx, amp_tx)
+        clock.t = (k + 1) * period
+        amplifier.tick()
+        recorder.add(cycle, q, qd, amplifier.effort, amplifier.amp_on_mask(), adapter.reason)
+    meta = {"mode": "lockstep", "q_source": "plant", "period": period,
+            "controller": getattr(adapter.controller, "name", type(adapter.controller).__name__),
+            "plant": amplifier.plant_kind, "settle_failures": settle_failures}
+    return _run("lockstep", amplifier, adapter, recorder, period, meta)
+
+
+def serve_amplifier(amplifier: EmulatedAmplifier, period: float, stop: threading.Event,
+                    schedule: Periodic | None = None) -> Periodic:
+    """The amplifier in real time until ``stop`` is set: answer frames as they arrive and
+    advance the plant (and push a sample on CAN) at every deadline."""
+    schedule = schedule or Periodic(period)
+    # On UDP each read request advances the plant; a tick then only keeps the physics and
+    # the watchdog going while no host reads. Commands closer than a tenth of a period to
+    # the last plant step take effect from that step.
+    max_age = 0.0 if amplifier.protocol == "can" else 0.5 * period
+    min_step = 0.1 * period
+    amplifier.start()
+    while not stop.is_set():
+        schedule.wait(idle=lambda remaining: amplifier.poll(remaining, min_step))
+        amplifier.tick(max_age)
+    return schedule
+
+
+def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
+                  on_cycle: Callable[[Cycle], None] | None = None) -> dict:
+    """The adapter in real time for ``duration`` s; returns its timing statistics.
+
+    CAN: each cycle waits for the amplifier's next burst (at most two periods, then the
+    period counts as missed). UDP: a :class:`Periodic` cycle of read request, response
+    (waited for at most half a period), control.
+    """
+    end = time.monotonic() + duration
+    starts: list[float] = []
+    schedule = None
+    if adapter.protocol == "eth":
+        schedule = Periodic(period)
+    while time.monotonic() < end:
+        if schedule is not None:
+            schedule.wait()
+            adapter.open_cycle()
+            adapter.poll(timeout=0.5 * period)
+        else:
+            adapter.poll(timeout=2.0 * period)
+        starts.append(time.monotonic())
+        cycle = adapter.control()
+        if on_cycle is not None:
+            on_cycle(cycle)
+    jitter = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
+    stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter)}
+    if schedule is not None:
+        stats["schedule"] = schedule.stats()
+    return stats
+
+
+def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, duration: float,
+                 period: float, clock: WallClock, amp_meter: RoundTripMeter | None = None,
+                 adapter_meter: RoundTripMeter | None = None) -> HilRun:
+    """Both sides for ``duration`` s of wall-clock time, the amplifier in a second thread.
+
+    ``clock`` is the one both sides were built with; it restarts here. Pass the meters the
+    sides were built with (the CAN amplifier's, or the UDP adapter's) to get the latency.
+    """
+    n = _periods(duration, period)
+    recorder = _Recorder(n)
+    stop, failure = threading.Event(), []
+    schedule = Periodic(period)
+
+    def amp_main() -> None:
+        try:
+            serve_amplifier(amplifier, period, stop, schedule)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+            failure.append(exc)
+            stop.set()
+
+    actuators = adapter.io.actuators
+    meters = [m for m in (amp_meter, adapter_meter) if m is not None]
+
+    def record(cycle: Cycle) -> None:
+        # A disabled adapter answers nothing on purpose: not a timing failure.
+        for meter in meters:
+            meter.active = cycle.state is not AdapterState.DISABLED
+        # The plant is the other thread's: record what the adapter measured, including
+        # the effort from the measured currents.
+        measured = [a.current_to_effort(i) for a, i in zip(actuators, adapter.current)]
+        reading = adapter.last_reading
+        recorder.add(cycle, cycle.q, cycle.qd, measured,
+                     reading.amp_enabled_mask if reading is not None else 0, adapter.reason)
+        if failure:
+            raise RuntimeError("the amplifier thread failed") from failure[0]
+
+    clock.restart()
+    thread = threading.Thread(target=amp_main, name="hil-amplifier", daemon=True)
+    thread.start()
+    try:
+        stats = drive_adapter(adapter, period, duration, record)
+    finally:
+        stop.set()
+        thread.join()
+    if failure:
+        raise failure[0]
+    if adapter.protocol == "can":
+        owner, meter = "amplifier", amp_meter
+        lost = (amp_meter.unanswered if amp_meter else 0) + schedule.overruns
+    else:
+        owner, meter = "adapter", adapter_meter
+        lost = stats["schedule"]["overruns"] + (adapter_meter.unanswered if adapter_meter else 0)
+    cycles = max(stats["cycles"], 1)
+    timing = {"rate_hz": 1.0 / period, "clock_owner": owner, "overruns": lost,
+              "overrun_percent": 100.0 * lost / cycles, **stats,
+              "amplifier_schedule": schedule.stats(),
+              "latency": meter.stats() if meter is not None else None}
+    meta = {"mode": "realtime", "q_source": "measured", "period": period,
+            "controller": getattr(adapter.controller, "name", type(adapter.controller).__name__),
+            "plant": amplifier.plant_kind}
+    run = _run("realtime", amplifier, adapter, recorder, period, meta)
+    run.timing = timing
+    return run
+
+
+def _periods(duration: float, period: float) -> int:
+    if not (np.isfinite(duration) and duration > 0 and np.isfinite(period) and period > 0):
+        raise ValueError(f"duration and period must be finite and > 0 s, got {duration!r}, "
+                         f"{period!r}")
+    n = int(round(duration / period))
+    if n < 1:
+        raise ValueError(f"duration {duration} s is shorter than one period {period} s")
+    return n
+
+
+def _run(mode, amplifier, adapter, recorder, period, meta) -> HilRun:
+    return HilRun(recorder.result(amplifier.plant_params, meta), mode, adapter.protocol,
+                  period, amplifier.counters_dict(), adapter.counters_dict(),
+                  list(amplifier.trips), recorder.disables)

@@ -1,0 +1,131 @@
+"""The hil, amp and adapter subcommands: registration, output, errors, and amplifier and
+adapter in two processes on UDP loopback."""
+import argparse
+import json
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from fgds_fmu.hil.cli import add_commands, main
+from fgds_fmu.hil.session import FPGA_PORT, amplifier_bind
+
+
+def run_cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_add_commands_registers_three_subcommands():
+    parser = argparse.ArgumentParser(prog="fgds")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    for command in ("hil", "amp", "adapter"):
+        args = parser.parse_args([command, "--transport", "udp"])
+        assert callable(args.func) and args.transport == "udp"
+    args = parser.parse_args(["hil"])
+    assert (args.mode, args.rate, args.controller, args.duration, args.plant, args.seed) == \
+        ("lockstep", 1000.0, "fgds", 10.0, "python", 0)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["hil", "--rate", "-5"])
+
+
+def test_hil_json_summary(capsys):
+    code, out, _ = run_cli(capsys, "hil", "--duration", "0.3", "--plant", "fmu", "--json")
+    summary = json.loads(out)
+    assert code == 0 and summary["cycles"] == 300 and summary["protocol"] == "can"
+    assert len(summary["rms_joint_error"]) == 3 and len(summary["rms_tip_error_m"]) == 3
+    assert summary["adapter"]["fresh"] == 300 and summary["amplifier"]["link"]["rejected_total"] == 0
+    assert "timing" not in summary and "faults" not in summary
+
+
+def test_hil_faults_on_udp_are_counted_on_both_sides(capsys):
+    code, out, _ = run_cli(capsys, "hil", "--transport", "udp", "--duration", "0.5", "--plant",
+                           "fmu", "--faults", "drop=0.05,corrupt=0.05", "--seed", "3", "--json")
+    s = json.loads(out)
+    assert code == 0 and s["protocol"] == "eth"
+    assert s["faults"]["to_amplifier"]["corrupted"] > 0 and s["faults"]["to_adapter"]["dropped"] > 0
+    assert s["amplifier"]["link"]["rejected_total"] > 0 and s["adapter"]["link"]["lost"] > 0
+
+
+def test_hil_text_output_and_log(capsys, tmp_path):
+    log = tmp_path / "run.log"
+    code, out, _ = run_cli(capsys, "hil", "--duration", "0.1", "--plant", "fmu", "--log",
+                           str(log))
+    assert code == 0 and "RMS tip error" in out and "adapter: accepted" in out
+    lines = log.read_text().splitlines()
+    # 100 periods x (8 feedback frames in, 3 commands out) + the power-up frame.
+    assert len(lines) >= 100 * 11 and lines[0].startswith("(") and "#" in lines[0]
+
+
+def test_hil_realtime_prints_timing(capsys):
+    code, out, _ = run_cli(capsys, "hil", "--mode", "realtime", "--duration", "0.3",
+                           "--plant", "fmu")
+    assert code == 0 and "timing: overruns" in out and "command-to-feedback" in out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["hil", "--faults", "drop=2"], "drop must be a probability"),
+    (["hil", "--transport", "nosuch", "--channel", "x"], "cannot open python-can interface"),
+    (["hil", "--transport", "socketcan"], "--channel is required"),
+    (["hil", "--transport", "udp", "--log", "x.log"], "needs a CAN transport"),
+    (["adapter", "--transport", "udp"], "--peer HOST:PORT is required for the adapter"),
+    (["amp", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT"),
+    (["amp", "--transport", "udp", "--peer", "127.0.0.1:99999"], "port must be 0..65535"),
+])
+def test_bad_input_gives_one_line_errors(capsys, argv, message):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 1 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"fgds {argv[0]}: error: ") and message in err
+
+
+def test_command_functions_raise_value_error():
+    parser = argparse.ArgumentParser(prog="fgds")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["hil", "--faults", "jitter=1"])
+    with pytest.raises(ValueError, match="unknown fault spec key 'jitter'"):
+        args.func(args)
+
+
+def test_amplifier_default_bind_prefers_the_fpga_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as squatter:
+        try:
+            squatter.bind(("127.0.0.1", FPGA_PORT))
+        except OSError:
+            pass                                      # someone else holds it: same case
+        assert amplifier_bind(None) == ("127.0.0.1", 0)
+    assert amplifier_bind("127.0.0.1:5000") == ("127.0.0.1", 5000)
+
+
+def _free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def test_amp_and_adapter_in_two_processes_over_udp(capsys):
+    amp_port, host_port = _free_port(), _free_port()
+    amp = subprocess.Popen(
+        [sys.executable, "-m", "fgds_fmu.hil.cli", "amp", "--transport", "udp", "--bind",
+         f"127.0.0.1:{amp_port}", "--peer", f"127.0.0.1:{host_port}", "--plant", "fmu",
+         "--duration", "2.5", "--json"], stdout=subprocess.PIPE, text=True)
+    try:
+        banner = amp.stdout.readline()
+        assert banner.startswith("fgds amp: emulated QLA board 6 on udp 127.0.0.1:")
+        code, out, _ = run_cli(capsys, "adapter", "--transport", "udp", "--bind",
+                               f"127.0.0.1:{host_port}", "--peer", f"127.0.0.1:{amp_port}",
+                               "--duration", "1.0", "--json")
+        rest, _ = amp.communicate(timeout=30)
+    finally:
+        amp.kill()
+    adapter = json.loads(out)
+    assert code == 0 and adapter["adapter"]["fresh"] > 100
+    # Switched off at the end; on a loaded machine a stall may have cut the feedback first.
+    assert adapter["state"] == "disabled"
+    assert adapter["reason"] == "power off" or adapter["reason"].startswith("feedback lost")
+    assert adapter["rms_joint_error_measured"] is not None
+    assert adapter["timing"]["latency"]["n"] > 0
+    amplifier = json.loads(rest)["amplifier"]
+    assert amp.returncode == 0 and amplifier["link"]["accepted"] > 0
+    assert amplifier["samples_sent"] >= adapter["adapter"]["fresh"]
