@@ -122,28 +122,29 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
         size = np.size(val)
         diag_names.append((key, size))
         cols += [f"{key}[{i + 1}]" for i in range(size)] if size > 1 else [key]
-    out = np.empty((n, len(cols)))
+    rows = []
     for k in range(n):
         t = k * period
         q_ref, qd_ref, qdd_ref = trajectory.sample(t)
         tau = controller.step(q, qd, q_ref, qd_ref, qdd_ref, f_e)
-        row = out[k]
-        row[0] = t
-        row[1:4], row[4:7], row[7:10] = q_ref, qd_ref, qdd_ref
-        row[10:13], row[13:16] = q, qd
-        row[16:19] = tau
-        row[22:25] = tip_position_fast(q_ref, tool)
-        row[25:28] = tip_position_fast(q, tool)
-        row[28] = plant.energy(q, qd)
-        c = 29
+        energy = plant.energy(q, qd)
         diag = controller.diagnostics
+        q_next, qd_next, applied = plant.step(q, qd, tau, t, period, f_e)
+        # Rows as Python lists, one array at the end: cheaper than numpy slice stores.
+        row = [t, *q_ref.tolist(), *qd_ref.tolist(), *qdd_ref.tolist(), *q.tolist(), *qd.tolist(),
+               *tau.tolist(), *applied.tolist(), *tip_position_fast(q_ref, tool).tolist(),
+               *tip_position_fast(q, tool).tolist(), energy]
         for key, size in diag_names:
-            row[c:c + size] = diag[key]
-            c += size
-        q, qd, applied = plant.step(q, qd, tau, t, period, f_e)
-        row[19:22] = applied
-        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            value = diag[key]
+            if size > 1:
+                row.extend(value.tolist() if isinstance(value, np.ndarray) else value)
+            else:
+                row.append(float(value))
+        rows.append(row)
+        if not math.isfinite(float(q_next.sum() + qd_next.sum())):
             raise ValueError(f"plant state became non-finite at t = {t + period:.6g} s")
+        q, qd = q_next, qd_next
+    out = np.array(rows)
     data = np.zeros(n, dtype=[(c, float) for c in cols])
     for i, c in enumerate(cols):
         data[c] = out[:, i]

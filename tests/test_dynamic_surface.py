@@ -109,7 +109,7 @@ def test_theorem1_bounds_hold_and_margins_reported_every_step():
         q = rng.uniform([-1, -0.8, 0.02], [1, 0.8, 0.22])
         ctl.step(q, rng.normal(size=3), q + rng.normal(size=3) * 0.02, rng.normal(size=3), rng.normal(size=3))
         m = ctl.margins()
-        k1 = ctl.diagnostics["K1"]
+        k1 = np.asarray(ctl.diagnostics["K1"])
         assert np.all(k1 >= 2.0 + design["k1_star"] - 1e-12)
         assert m["k1_star"] > 0 and m["k2_star"] > 0 and m["lambda2"] > 0
         assert m["zeta"] == min(m["k1_star"], m["k2_star"], m["lambda2"]) >= design["zeta"] - 1e-12

@@ -63,8 +63,9 @@ class Controller(ABC):
         """Restore a state returned by ``get_state``; ValueError if it does not fit."""
 
     @property
-    def diagnostics(self) -> dict[str, np.ndarray]:
-        """Signals of the last step worth recording (e.g. gains, surfaces); may be empty."""
+    def diagnostics(self) -> dict:
+        """Signals of the last step worth recording (e.g. gains, surfaces), each a float or
+        a sequence of floats (one per joint); may be empty. Read, do not modify."""
         return {}
 
     _INPUT_NAMES = ("q", "qd", "q_ref", "qd_ref", "qdd_ref")

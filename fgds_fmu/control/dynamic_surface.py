@@ -171,19 +171,18 @@ class FGDSController(Controller):
         """Theorem 1 margins of the last step: min over joints of K1 − 2, K2 − 5/4; λ2; ζ."""
         k1s = min(self._last["K1"]) - K1_BOUND
         k2s = min(self._last["K2"]) - K2_BOUND
-        return {"k1_star": k1s, "k2_star": k2s, "lambda2": self._lambda2,
-                "zeta": float(theorem1_margin(self._last["K1"], self._last["K2"], self.params.tau2))}
+        return {"k1_star": k1s, "k2_star": k2s, "lambda2": self._lambda2, "zeta": min(k1s, k2s, self._lambda2)}
 
     @property
     def last_step(self) -> dict[str, list[float]]:
         """K1, K2, S1, S2, x2f and tau of the last step as lists of floats, without copies
-        (read them, do not modify them); :attr:`diagnostics` has them as arrays."""
+        (read them, do not modify them)."""
         return self._last
 
     @property
-    def diagnostics(self) -> dict[str, np.ndarray]:
-        out = {k: np.array(v) for k, v in self._last.items() if k != "tau"}
-        out["zeta"] = np.array(self.margins()["zeta"] if self._initialised else self.design_margins["zeta"])
+    def diagnostics(self) -> dict:
+        out = {k: v for k, v in self._last.items() if k != "tau"}
+        out["zeta"] = self.margins()["zeta"] if self._initialised else self.design_margins["zeta"]
         return out
 
     # -- state --------------------------------------------------------------------------

@@ -118,7 +118,7 @@ class PSMPlant:
         self._effort_max = np.array(p.effort_max)
         # Python-float copies for the scalar hot path (_acc).
         for name in ("fc", "fv", "vs", "k", "o", "stop_lo", "stop_hi", "stop_k", "stop_d",
-                     "dist_a", "dist_w", "dist_phi"):
+                     "dist_a", "dist_w", "dist_phi", "effort_max"):
             setattr(self, f"_{name}_l", getattr(self, f"_{name}").tolist())
 
     # -- individual terms (N·m / N) -------------------------------------------------------
@@ -201,16 +201,26 @@ class PSMPlant:
         Returns (q, q̇, τ_applied) as arrays. RK4 with ``substeps`` equal sub-steps.
         Raises ValueError for a non-finite state, effort or F_e, or a non-positive step.
         """
-        q = _finite3(q, "q")
-        qd = _finite3(qd, "qd")
-        tau_applied = self.saturate(_finite3(tau, "tau"))
+        # One array and one finiteness test on a sum (NaN/inf propagate); the per-input
+        # checks only run to name the culprit.
+        try:
+            rows = np.array((q, qd, tau), dtype=float)
+            ok = rows.shape == (3, 3)
+        except (TypeError, ValueError):
+            ok = False
+        if ok:
+            x, v, u = rows.tolist()
+            ok = math.isfinite(sum(x) + sum(v) + sum(u))
+        if not ok:
+            x, v, u = (_finite3(a, name).tolist() for a, name in ((q, "q"), (qd, "qd"), (tau, "tau")))
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"step size must be finite and > 0, got {dt!r}")
-        u = tau_applied
+        if self.params.effort_limits:  # saturate(), on floats
+            u = [min(max(ui, -m), m) for ui, m in zip(u, self._effort_max_l)]
+        tau_applied = np.array(u)
         if f_e is not None:
             # Jᵀ·F_e is held with τ over the step (the contact force is a sampled input).
-            u = tau_applied - tip_jacobian_fast(q, self.params.tool_offset).T @ _finite3(f_e, "F_e")
-        x, v, u = q.tolist(), qd.tolist(), u.tolist()
+            u = (tau_applied - tip_jacobian_fast(x, self.params.tool_offset).T @ _finite3(f_e, "F_e")).tolist()
         n = self.params.substeps
         h = dt / n
         acc = self._acc
@@ -233,11 +243,13 @@ class PSMPlant:
     # -- energy -------------------------------------------------------------------------
     def energy(self, q, qd) -> float:
         """Mechanical energy E_mech (J): kinetic + gravity + springs + end-stop springs."""
-        q = np.asarray(q, dtype=float)
         rb = self.rigid_body
         e = rb.kinetic_energy(q, qd) + rb.potential_energy(q)
-        e += float(np.sum(0.5 * self._k * q * q + self._o * q))
-        if self.params.hard_stops:
-            pen = np.minimum(q - self._stop_lo, 0.0) + np.maximum(q - self._stop_hi, 0.0)
-            e += float(np.sum(0.5 * self._stop_k * pen * pen))
+        k, o = self._k_l, self._o_l
+        for i, qi in enumerate(map(float, q)):
+            e += 0.5 * k[i] * qi * qi + o[i] * qi
+            if self.params.hard_stops:
+                lo, hi = self._stop_lo_l[i], self._stop_hi_l[i]
+                pen = qi - lo if qi < lo else (qi - hi if qi > hi else 0.0)
+                e += 0.5 * self._stop_k_l[i] * pen * pen
         return e
