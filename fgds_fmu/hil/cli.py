@@ -73,6 +73,9 @@ def add_commands(subparsers) -> None:
     a.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1:1394 if free)")
     a.add_argument("--peer", help="UDP HOST:PORT of the host (required on udp)")
     a.add_argument("--plant", choices=PLANT_KINDS, default="python")
+    a.add_argument("--hold", action="store_true",
+                   help="hold the joints (as power-off brakes would) while the amps are off, e.g. while "
+                        "waiting for an adapter; the Classic PSM has none, so by default the arm falls")
     a.set_defaults(func=cmd_amp)
 
     d = subparsers.add_parser(
@@ -149,7 +152,8 @@ def cmd_amp(args) -> int:
     from .session import open_amplifier
 
     amplifier = open_amplifier(args.transport, channel=args.channel, bind=args.bind,
-                               peer=args.peer, plant=args.plant)
+                               peer=args.peer, plant=args.plant,
+                               amplifier_options={"brakes": (True, True, True)} if args.hold else None)
     transport = amplifier.transport
     where = (f"udp {transport.local_address[0]}:{transport.local_address[1]}, peer "
              f"{transport.peer[0]}:{transport.peer[1]}" if amplifier.protocol == "eth"

@@ -4,6 +4,7 @@ import argparse
 import json
 import socket
 import subprocess
+import time
 import sys
 
 import pytest
@@ -109,10 +110,11 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     amp = subprocess.Popen(
         [sys.executable, "-m", "fgds_fmu.hil.cli", "amp", "--transport", "udp", "--bind",
          f"127.0.0.1:{amp_port}", "--peer", f"127.0.0.1:{host_port}", "--plant", "fmu",
-         "--duration", "2.5", "--json"], stdout=subprocess.PIPE, text=True)
+         "--duration", "3.0", "--hold", "--json"], stdout=subprocess.PIPE, text=True)
     try:
         banner = amp.stdout.readline()
         assert banner.startswith("fgds amp: emulated QLA board 6 on udp 127.0.0.1:")
+        time.sleep(0.5)  # the amps are off: without --hold the arm would be falling by now
         code, out, _ = run_cli(capsys, "adapter", "--transport", "udp", "--bind",
                                f"127.0.0.1:{host_port}", "--peer", f"127.0.0.1:{amp_port}",
                                "--duration", "1.0", "--json")
@@ -124,7 +126,8 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     # Switched off at the end; on a loaded machine a stall may have cut the feedback first.
     assert adapter["state"] == "disabled"
     assert adapter["reason"] == "power off" or adapter["reason"].startswith("feedback lost")
-    assert adapter["rms_joint_error_measured"] is not None
+    # --hold kept the arm where the trajectory starts, so the adapter tracks from the start.
+    assert max(adapter["rms_joint_error_measured"]) < 0.02
     assert adapter["timing"]["latency"]["n"] > 0
     amplifier = json.loads(rest)["amplifier"]
     assert amp.returncode == 0 and amplifier["link"]["accepted"] > 0
