@@ -69,3 +69,38 @@ def test_modelica_parameters_act_like_the_python_ones():
     t, q, _ = simulate_modelica(mass_scale=1.3, friction_scale=0.5, hard_stops=False)
     ref, _ = reference(PlantParams(mass_scale=1.3, friction_scale=0.5, hard_stops=False), t)
     np.testing.assert_allclose(q, ref, atol=1e-8)
+
+
+def test_modelica_plant_matches_the_plant_fmu():
+    """The issue's check: Modelica vs PSMPlant.fmu within 1e-4 over 2 s. The FMU holds the
+    effort over each communication step, so it gets the scripted effort at mid-step
+    (second-order accurate) on 0.1 ms steps: at 1 ms the held effort alone moves the yaw by
+    1.5e-4 rad once it meets its end stop near t = 2 s (1.6e-5 at 0.1 ms)."""
+    import tempfile
+
+    from fmpy import extract, read_model_description
+
+    from fgds_fmu.cosim.master import close_slave, open_slave, set_start_values
+
+    fmu = ROOT / "fmus" / "PSMPlant.fmu"
+    md = read_model_description(str(fmu))
+    variables = {v.name: v for v in md.modelVariables}
+    log = []
+    slave = open_slave(md, extract(str(fmu), unzipdir=tempfile.mkdtemp()), "plant", log)
+    slave.setupExperiment(startTime=0.0)
+    set_start_values(slave, variables, {f"q0[{i + 1}]": v for i, v in enumerate(Q0)})
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    tau_vr = [variables[f"tau[{i}]"].valueReference for i in (1, 2, 3)]
+    q_vr = [variables[f"q[{i}]"].valueReference for i in (1, 2, 3)]
+    h = 1e-4
+    rows = [slave.getReal(q_vr)]
+    for k in range(20000):
+        slave.setReal(tau_vr, list(scripted_tau((k + 0.5) * h)))
+        slave.doStep(k * h, h)
+        rows.append(slave.getReal(q_vr))
+    close_slave(slave)
+    t_fmu = np.arange(len(rows)) * h
+    t, q_mo, _ = simulate_modelica()  # 10 ms samples, plus the solver's event points
+    q_fmu = np.column_stack([np.interp(t, t_fmu, np.array(rows)[:, j]) for j in range(3)])
+    np.testing.assert_allclose(q_mo, q_fmu, atol=1e-4)  # measured: 1.6e-5 at the end stop, 1e-10 before
