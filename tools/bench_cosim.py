@@ -29,7 +29,6 @@ is fmus/FGDSControllerNative.fmu) is benchmarked the same way when that file exi
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
 import platform
 import statistics

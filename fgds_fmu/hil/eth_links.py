@@ -17,7 +17,6 @@ from .eth_codec import (
     BlockWrite,
     EthLayout,
     ExtraData,
-    PacketError,
     QlaEthCodec,
     QuadletWrite,
     RealtimeRead,
@@ -99,13 +98,8 @@ class EthAmpLink:
     def accept(self, packet: bytes) -> tuple[Request, ...] | None:
         """Requests of one received packet; None if it is invalid, a repeat or older."""
         counters = self._counters
-        counters.received += 1
-        try:
-            req = self.codec.decode_request(packet)
-        except PacketError as exc:
-            counters.rejected[exc.reason] += 1
-            return None
-        if self._trackers[type(req)].classify(req.tl) is not SeqClass.NEW:
+        req = counters.admit(self.codec.decode_request, packet)
+        if req is None or self._trackers[type(req)].classify(req.tl) is not SeqClass.NEW:
             return None
         counters.accepted += 1
         r = self._r
@@ -227,13 +221,8 @@ class EthHostLink:
     def accept(self, packet: bytes) -> bool:
         """Decode one response; True if it answers the outstanding request."""
         counters = self._counters
-        counters.received += 1
-        try:
-            response = self.codec.decode_response(packet)
-        except PacketError as exc:
-            counters.rejected[exc.reason] += 1
-            return False
-        if self._tracker.classify(response.tl) is not SeqClass.NEW:
+        response = counters.admit(self.codec.decode_response, packet)
+        if response is None or self._tracker.classify(response.tl) is not SeqClass.NEW:
             return False
         if response.tl != self._pending:
             self.unexpected_label += 1

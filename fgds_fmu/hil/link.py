@@ -15,7 +15,8 @@ import collections
 from dataclasses import dataclass, field
 from typing import NamedTuple, Union
 
-from .can_codec import NUM_CHANNELS
+from .can_codec import NUM_CHANNELS, FrameError
+from .eth_codec import PacketError
 from .sequence import SequenceCounters, SequenceTracker
 from .transport import Transport, UdpTransport
 
@@ -116,6 +117,16 @@ class LinkCounters:
     lost: int = 0                 #: frames skipped over between accepted ones
     gaps: int = 0
     resyncs: int = 0
+
+    def admit(self, decode, *args):
+        """``decode(*args)``, counted as received; an invalid frame or packet (FrameError,
+        PacketError) is counted as rejected by its reason and gives None."""
+        self.received += 1
+        try:
+            return decode(*args)
+        except (FrameError, PacketError) as exc:
+            self.rejected[exc.reason] += 1
+            return None
 
     def as_dict(self) -> dict:
         return {"received": self.received, "accepted": self.accepted,

@@ -31,7 +31,7 @@ gravity at q = (0, 0, 0.1): τ1 ≈ +0.274 N·m, τ2 ≈ −0.252 N·m, τ3 ≈ 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 

@@ -2,7 +2,6 @@
 describe the same system, and set-up mistakes get clear errors."""
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
