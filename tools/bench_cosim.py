@@ -45,6 +45,7 @@ from fgds_fmu.cosim.master import CoSimError, CoSimulation
 FMUS = Path(__file__).resolve().parents[1] / "fmus"
 STEP = 1e-3
 RTF_TARGET, RATIO_TARGET = 50.0, 1.5
+NATIVE_RTF_TARGET = 1000.0  # issue 6: the native controller closed loop
 CALLS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 
 
@@ -253,6 +254,16 @@ def main() -> None:
             t = times["master (ours)"]
             untimed_us = (min(t["full"]) - min(t["one"])) / (int(round(args.stop_time / STEP)) - 1) * 1e6
             report_breakdown(ssp, args.stop_time, args.reps, python_controller, untimed_us)
+    native = FMUS / "FGDSControllerNative.fmu"
+    if native.is_file():
+        import native_loop  # tools/native_loop.py: the all-native loop in a small C host
+
+        us = min(native_loop.run(args.stop_time, STEP)[0] for _ in range(args.reps))
+        rtf = STEP * 1e6 / us
+        verdict = "met" if rtf >= NATIVE_RTF_TARGET else "MISSED"
+        print(f"\nnative closed loop (Trajectory + FGDSControllerNative + PSMPlant) in a C host, no Python per step: "
+              f"{us:.2f} µs/step = {rtf:.0f}x real time (best of {args.reps}) -- target >= {NATIVE_RTF_TARGET:g}x: "
+              f"{verdict}")
     print(f"\nload average {os.getloadavg()[0]:.2f} at the end")
 
 
