@@ -366,18 +366,29 @@ class QlaEthCodec:
         self._write_dac_index = tuple(wi[("DAC_COMMAND", c)] for c in range(1, NUM_CHANNELS + 1))
         self._write_header_value = self._header.pack(BOARD_ID=self.board_id,
                                                      NUM_QUADLETS=lay.write_quadlets)
+        # The header words that do not change from packet to packet, packed once (the
+        # generic, checked Register.pack costs µs per call, several calls per packet).
+        self._tl_shift = self._q0.fields["TL"].low
+        self._request_q0_base = {tcode: self._q0.pack(DEST_BUS=lay.local_bus, DEST_NODE=self.node, TL=0,
+                                                      TCODE=lay.tcodes[tcode])
+                                 for tcode in ("BREAD", "QWRITE", "BWRITE")}
+        self._response_q0_base = self._q0.pack(DEST_BUS=lay.local_bus, DEST_NODE=lay.host_node, TL=0,
+                                               TCODE=lay.tcodes["BRESPONSE"])
+        self._request_q1_bytes = _U32.pack(self._rq1.pack(SRC_BUS=lay.local_bus, SRC_NODE=lay.host_node))
+        self._read_request_tail = _U32.pack(lay.read_address) + _U32.pack(self._q3.pack(DATA_LENGTH=self._read_bytes))
+        self._write_tail = _U32.pack(lay.write_address) + _U32.pack(self._q3.pack(DATA_LENGTH=self._write_bytes))
+        self._response_q1_to_q3 = (_U32.pack(self._sq1.pack(SRC_BUS=lay.local_bus, SRC_NODE=self.node,
+                                                            RCODE=lay.rcode_complete))
+                                   + _U32.pack(0) + _U32.pack(self._q3.pack(DATA_LENGTH=self._read_bytes)))
+        self._control_bytes = {flag: self._control.pack(NO_FORWARD=flag, FW_BUS_GENERATION=self.bus_generation)
+                               .to_bytes(2, "big") for flag in (False, True)}
 
     # --- helpers -----------------------------------------------------------------------
-    def _request_q0(self, tl: int, tcode: str) -> int:
-        return self._q0.pack(DEST_BUS=self.layout.local_bus, DEST_NODE=self.node,
-                             TL=self._check_tl(tl), TCODE=self.layout.tcodes[tcode])
-
-    def _request_q1(self) -> int:
-        return self._rq1.pack(SRC_BUS=self.layout.local_bus, SRC_NODE=self.layout.host_node)
+    def _request_q0(self, tl: int, tcode: str) -> bytes:
+        return _U32.pack(self._request_q0_base[tcode] | self._check_tl(tl) << self._tl_shift)
 
     def _control_word(self, no_forward: bool) -> bytes:
-        return self._control.pack(NO_FORWARD=bool(no_forward),
-                                  FW_BUS_GENERATION=self.bus_generation).to_bytes(2, "big")
+        return self._control_bytes[bool(no_forward)]
 
     def _check_tl(self, tl: int) -> int:
         tl = operator.index(tl)
@@ -403,9 +414,7 @@ class QlaEthCodec:
     # --- encode ------------------------------------------------------------------------
     def encode_block_read_request(self, tl: int, *, no_forward: bool = False) -> bytes:
         """Request the 32-quadlet real-time block (address 0, 128 bytes)."""
-        header = _U32.pack(self._request_q0(tl, "BREAD")) + _U32.pack(self._request_q1()) \
-            + _U32.pack(self.layout.read_address) \
-            + _U32.pack(self._q3.pack(DATA_LENGTH=self._read_bytes))
+        header = self._request_q0(tl, "BREAD") + self._request_q1_bytes + self._read_request_tail
         return self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
 
     def encode_quadlet_write(self, tl: int, address: int, value: int, *,
@@ -417,8 +426,7 @@ class QlaEthCodec:
             raise ValueError(f"quadlet write to unsupported address {address:#06x}; supported: "
                              f"{sorted(self.layout.quadlet_writes)}")
         value = self._checked_value(target[2], value, f"quadlet write {target[0]}")
-        header = _U32.pack(self._request_q0(tl, "QWRITE")) + _U32.pack(self._request_q1()) \
-            + _U32.pack(address) + _U32.pack(value)
+        header = self._request_q0(tl, "QWRITE") + self._request_q1_bytes + _U32.pack(address) + _U32.pack(value)
         return self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
 
     def encode_block_write(self, tl: int, dac: Sequence[int], control: int, *,
@@ -434,9 +442,7 @@ class QlaEthCodec:
             self._check_mode(quadlets[index], what)
         quadlets[self._write_control_index] = self._checked_value(self._board, control,
                                                                   "BOARD_CONTROL")
-        header = _U32.pack(self._request_q0(tl, "BWRITE")) + _U32.pack(self._request_q1()) \
-            + _U32.pack(self.layout.write_address) \
-            + _U32.pack(self._q3.pack(DATA_LENGTH=self._write_bytes))
+        header = self._request_q0(tl, "BWRITE") + self._request_q1_bytes + self._write_tail
         data = self._write_struct.pack(*quadlets)
         return (self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
                 + data + _U32.pack(crc32_1394(data)))
@@ -457,12 +463,7 @@ class QlaEthCodec:
             trailer = _EXTRA.pack(*extra)
         except struct.error as exc:
             raise ValueError(f"block read response value out of range: {exc}") from None
-        lay = self.layout
-        q0 = self._q0.pack(DEST_BUS=lay.local_bus, DEST_NODE=lay.host_node,
-                           TL=self._check_tl(tl), TCODE=lay.tcodes["BRESPONSE"])
-        q1 = self._sq1.pack(SRC_BUS=lay.local_bus, SRC_NODE=self.node, RCODE=lay.rcode_complete)
-        header = _U32.pack(q0) + _U32.pack(q1) + _U32.pack(0) \
-            + _U32.pack(self._q3.pack(DATA_LENGTH=self._read_bytes))
+        header = _U32.pack(self._response_q0_base | self._check_tl(tl) << self._tl_shift) + self._response_q1_to_q3
         return (header + _U32.pack(crc32_1394(header)) + payload
                 + _U32.pack(crc32_1394(payload)) + trailer)
 
