@@ -124,9 +124,13 @@ class PSMPlant:
     # -- individual terms (N·m / N) -------------------------------------------------------
     def saturate(self, tau) -> np.ndarray:
         """Actuator output: τ clipped to ±effort_max (a physical limit of the amplifiers)."""
+        return np.array(self._saturated([float(v) for v in tau]))
+
+    def _saturated(self, u: list) -> list:
+        """:meth:`saturate` on the floats of the hot path."""
         if not self.params.effort_limits:
-            return np.asarray(tau, dtype=float)
-        return np.clip(tau, -self._effort_max, self._effort_max)
+            return u
+        return [min(max(ui, -m), m) for ui, m in zip(u, self._effort_max_l)]
 
     def friction(self, qd) -> np.ndarray:
         """τ_f(q̇): dissipative, τ_f·q̇ ≥ 0 for every joint."""
@@ -215,8 +219,7 @@ class PSMPlant:
             x, v, u = (_finite3(a, name).tolist() for a, name in ((q, "q"), (qd, "qd"), (tau, "tau")))
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"step size must be finite and > 0, got {dt!r}")
-        if self.params.effort_limits:  # saturate(), on floats
-            u = [min(max(ui, -m), m) for ui, m in zip(u, self._effort_max_l)]
+        u = self._saturated(u)
         tau_applied = np.array(u)
         if f_e is not None:
             # Jᵀ·F_e is held with τ over the step (the contact force is a sampled input).
