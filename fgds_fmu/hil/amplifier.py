@@ -130,13 +130,33 @@ class _Channel:
     encoder_offset: int = 0           # counts added by a preload
 
 
+@dataclass
+class _Board:
+    """What one QLA board holds itself: board power, relay, watchdog, four channels."""
+
+    board_id: int
+    channels: dict[int, _Channel]
+    watchdog_ticks: int
+    power: bool = False
+    power_since: float = 0.0
+    relay: bool = False
+    watchdog_timeout: bool = False
+    last_write: float | None = None   # watchdog armed once set
+
+
 def _wall_clock() -> Callable[[], float]:
     start = time.monotonic()
     return lambda: time.monotonic() - start
 
 
 class EmulatedAmplifier:
-    """One QLA board (4 channels) on ``transport``, driving the PSM plant.
+    """The QLA boards of one PSM controller on ``transport``, driving the PSM plant.
+
+    The board of the IO configuration's three joint actuators (``io_config.board_id``) is
+    the *primary* board; the boards of its idle actuators (a real PSM: the instrument's
+    four, on boards 6 and 7) are emulated beside it with the same board logic, their
+    actuators at rest. Each board has its own power, relay, watchdog and enables, as on
+    the real controller. CAN carries the primary board only.
 
     ``plant``: "python" (:class:`~fgds_fmu.model.plant.PSMPlant`) or "fmu"
     (``fmus/PSMPlant.fmu``); ``plant_params`` a :class:`~fgds_fmu.model.plant.PlantParams`;
@@ -144,7 +164,8 @@ class EmulatedAmplifier:
     values of ``PSMPlant.fmu``). ``clock()`` gives the time in s: pass the simulation clock in a
     lock-step run (default: wall clock since construction). ``protocol`` "can" or "eth"
     (default: from the transport). ``meter`` times the CAN exchanges, from a feedback burst
-    to the first command accepted after it.
+    to the first command accepted after it. ``link_options`` go to the Ethernet link
+    (:class:`.fpga.FpgaLink`: firmware version, strict CRCs, hub board).
 
     The caller drives it: :meth:`start` once, then :meth:`poll` (receive and apply) and
     :meth:`tick` (advance the plant to ``clock()`` and, on CAN, push a sample). The
@@ -156,7 +177,8 @@ class EmulatedAmplifier:
                  qd0: Sequence[float] | None = None,
                  brakes: Sequence[bool] = (False, False, False), mv_good_delay: float = 0.0,
                  current_check: bool = True, clock: Callable[[], float] | None = None,
-                 protocol: str | None = None, meter: RoundTripMeter | None = None) -> None:
+                 protocol: str | None = None, meter: RoundTripMeter | None = None,
+                 link_options: dict | None = None) -> None:
         self.io = io_config if io_config is not None else load_io_config()
         if len(self.io.actuators) != _JOINTS:
             raise ValueError(f"the PSM plant has {_JOINTS} joints, the IO configuration "
@@ -167,15 +189,20 @@ class EmulatedAmplifier:
         if not (math.isfinite(mv_good_delay) and mv_good_delay >= 0):
             raise ValueError(f"mv_good_delay must be >= 0 s, got {mv_good_delay!r}")
         protocol = protocol or protocol_of(transport)
-        channels = tuple(a.channel for a in self.io.actuators)
+        idle = tuple(getattr(self.io, "idle_actuators", ()))
         if protocol == "can":
             from .can_links import CanAmpLink
+            channels = tuple(a.channel for a in self.io.actuators)
             self._link = CanAmpLink(self.io.board_id, channels)
+            idle = ()                 # one board per CAN bus
         elif protocol == "eth":
-            from .eth_links import EthAmpLink
-            self._link = EthAmpLink(self.io.board_id, channels)
+            from .fpga import FpgaLink
+            board_ids = sorted({self.io.board_id, *(b for b, _ in idle)})
+            self._link = FpgaLink(board_ids, **(link_options or {}))
         else:
             raise ValueError(f"protocol must be 'can' or 'eth', got {protocol!r}")
+        if link_options and protocol != "eth":
+            raise ValueError("link_options apply to the Ethernet link only")
         if plant_params is None:
             from ..model.plant import PlantParams
             plant_params = PlantParams()
@@ -191,25 +218,32 @@ class EmulatedAmplifier:
         self._brakes = brakes
         self._mv_good_delay = mv_good_delay
         self._current_check = current_check
-        by_channel = {a.channel: (j, a) for j, a in enumerate(self.io.actuators)}
-        self._channels: dict[int, _Channel] = {}
-        for ch in CHANNELS:
-            joint, act = by_channel.get(ch, (None, None))
-            zero = round(act.current_to_bits.offset) if act else _NOMINAL_ZERO_BITS
-            self._channels[ch] = _Channel(act, joint, zero, setpoint=zero)
+        placed: dict[tuple[int, int], tuple[int | None, ActuatorIo]] = {}
+        for j, act in enumerate(self.io.actuators):
+            placed[(self.io.board_id, act.channel)] = (j, act)
+        for board_id, act in idle:
+            if (board_id, act.channel) in placed:
+                raise ValueError(f"board {board_id} channel {act.channel} carries two actuators")
+            placed[(board_id, act.channel)] = (None, act)
+        self._boards: dict[int, _Board] = {}
+        for board_id in sorted({self.io.board_id, *(b for b, _ in idle)}):
+            chans = {}
+            for ch in CHANNELS:
+                joint, act = placed.get((board_id, ch), (None, None))
+                zero = round(act.current_to_bits.offset) if act else _NOMINAL_ZERO_BITS
+                chans[ch] = _Channel(act, joint, zero, setpoint=zero)
+            self._boards[board_id] = _Board(board_id, chans, self.io.watchdog_ticks)
+        self._primary = self._boards[self.io.board_id]
+        self._channels = self._primary.channels
         self._joint_channels = [self._channels[a.channel] for a in self.io.actuators]
         self._time = self._t0 = 0.0         # the plant's own time starts at 0 at _t0
-        self._power = False
-        self._power_since = 0.0
-        self._relay = False
-        self._watchdog_ticks = self.io.watchdog_ticks
-        self._watchdog_timeout = False
-        self._last_write: float | None = None     # watchdog armed once set
         self._effort = [0.0] * _JOINTS
         self._hold: list[float | None] = [None] * _JOINTS
         self.counters = AmplifierCounters()
-        #: (time, "watchdog" | "safety", channel or 0) of every trip, in order
+        #: (time, "watchdog" | "safety", channel or 0) of every trip, in order; the board
+        #: is the primary one unless ``trips_by_board`` says otherwise
         self.trips: list[tuple[float, str, int]] = []
+        self.trips_by_board: list[tuple[float, str, int, int]] = []
         self._started = False
 
     # --- driving ------------------------------------------------------------------------
@@ -277,18 +311,35 @@ class EmulatedAmplifier:
         """Joint efforts applied over the last step (N·m, N·m, N)."""
         return list(self._effort)
 
-    def amp_on_mask(self) -> int:
-        """Amplifiers on now, bit 0 = channel 1."""
-        return sum(1 << (ch - 1) for ch, c in self._channels.items()
-                   if self._amp_on(c, self._time))
+    @property
+    def board_ids(self) -> tuple[int, ...]:
+        return tuple(self._boards)
+
+    @property
+    def link(self):
+        """The protocol link (:class:`.fpga.FpgaLink` on Ethernet)."""
+        return self._link
+
+    def amp_on_mask(self, board_id: int | None = None) -> int:
+        """Amplifiers on now, bit 0 = channel 1 (primary board unless named)."""
+        b = self._board(board_id)
+        return sum(1 << (ch - 1) for ch, c in b.channels.items()
+                   if self._amp_on(b, c, self._time))
+
+    def watchdog_ticks(self, board_id: int | None = None) -> int:
+        return self._board(board_id).watchdog_ticks
 
     @property
     def state(self) -> AmplifierState:
-        chans = [self._channels[ch] for ch in CHANNELS]
+        return self.board_state(None)
+
+    def board_state(self, board_id: int | None) -> AmplifierState:
+        b = self._board(board_id)
+        chans = [b.channels[ch] for ch in CHANNELS]
         return AmplifierState(
-            self._time, self._power, self._mv_good(self._time), self._relay,
-            self._watchdog_timeout, self._watchdog_ticks,
-            tuple(self._amp_on(c, self._time) for c in chans),
+            self._time, b.power, self._mv_good(b, self._time), b.relay,
+            b.watchdog_timeout, b.watchdog_ticks,
+            tuple(self._amp_on(b, c, self._time) for c in chans),
             tuple(c.enable_request for c in chans), tuple(c.safety_disable for c in chans),
             tuple(c.dac for c in chans), tuple(c.current_limited for c in chans),
             tuple(self._effort), tuple(h is not None for h in self._hold))
@@ -300,12 +351,20 @@ class EmulatedAmplifier:
         return {"link": self.link_counters(), **self.counters.as_dict()}
 
     # --- board logic ----------------------------------------------------------------------
-    def _mv_good(self, t: float) -> bool:
-        return self._power and t - self._power_since >= self._mv_good_delay - _EPS
+    def _board(self, board_id: int | None) -> _Board:
+        if board_id is None:
+            return self._primary
+        try:
+            return self._boards[board_id]
+        except KeyError:
+            raise ValueError(f"no board {board_id}; boards: {list(self._boards)}") from None
 
-    def _amp_on(self, c: _Channel, t: float) -> bool:
-        return (c.enable_request and not c.safety_disable and not self._watchdog_timeout
-                and self._mv_good(t))
+    def _mv_good(self, b: _Board, t: float) -> bool:
+        return b.power and t - b.power_since >= self._mv_good_delay - _EPS
+
+    def _amp_on(self, b: _Board, c: _Channel, t: float) -> bool:
+        return (c.enable_request and not c.safety_disable and not b.watchdog_timeout
+                and self._mv_good(b, t))
 
     def _handle(self, frame, min_step: float) -> None:
         requests = self._link.accept(frame)
@@ -314,59 +373,60 @@ class EmulatedAmplifier:
         now = self._clock()
         expiry = self._watchdog_expiry()
         # Always integrate across a watchdog expiry: a late write must not save the board.
-        if now - self._time >= min_step or (expiry is not None and expiry <= now + _EPS):
+        if now - self._time >= min_step or (expiry is not None and expiry[0] <= now + _EPS):
             self._integrate_to(now)
-        write = False
+        written: set[int] = set()
         for request in requests:
             kind = type(request)
             if kind is ReadRequest:
                 self._respond(request)
                 continue
-            write = True
+            b = self._board(request.board)
+            written.add(b.board_id)
             if kind is AxisRequest:
-                self._apply_axis(request)
+                self._apply_axis(b, request)
             elif kind is BoardRequest:
-                self._apply_board(request)
+                self._apply_board(b, request)
             elif kind is PreloadRequest:
-                c = self._channels[request.channel]
+                c = b.channels[request.channel]
                 c.encoder_offset += request.counts - self._encoder_counts(c)
-        if write:
-            self._last_write = now
-            if self._meter is not None:
-                self._meter.answered(now)
+        for board_id in written:
+            self._boards[board_id].last_write = now
+        if written and self._meter is not None:
+            self._meter.answered(now)
 
-    def _apply_board(self, r: BoardRequest) -> None:
+    def _apply_board(self, b: _Board, r: BoardRequest) -> None:
         if r.power is True:
-            if not self._power:
-                self._power_since = self._time
-            self._power = True
+            if not b.power:
+                b.power_since = self._time
+            b.power = True
             # A power-enable clears the latched watchdog timeout and the safety disables.
-            self._watchdog_timeout = False
-            for c in self._channels.values():
+            b.watchdog_timeout = False
+            for c in b.channels.values():
                 c.safety_disable, c.error_since = False, None
         elif r.power is False:
-            self._power = False
-            for c in self._channels.values():
+            b.power = False
+            for c in b.channels.values():
                 c.enable_request = False
         if r.relay is not None:
-            self._relay = r.relay
+            b.relay = r.relay
         if r.watchdog_ticks is not None:
-            self._watchdog_ticks = r.watchdog_ticks
+            b.watchdog_ticks = r.watchdog_ticks
 
-    def _apply_axis(self, r: AxisRequest) -> None:
-        c = self._channels[r.channel]
+    def _apply_axis(self, b: _Board, r: AxisRequest) -> None:
+        c = b.channels[r.channel]
         if r.dac is not None:
             if r.mode != 0:
                 self.counters.refused["voltage_mode"] += 1
             else:
                 self._set_dac(c, r.channel, r.dac)
         if r.enable is True:
-            if not self._power:
+            if not b.power:
                 self.counters.refused["enable_without_power"] += 1
             else:
                 c.enable_request = True
                 # An amplifier enable clears the watchdog latch and its own safety disable.
-                self._watchdog_timeout = False
+                b.watchdog_timeout = False
                 c.safety_disable, c.error_since = False, None
         elif r.enable is False:
             c.enable_request = False
@@ -391,17 +451,28 @@ class EmulatedAmplifier:
         c.current = current
 
     # --- safety and physics -----------------------------------------------------------
-    def _watchdog_expiry(self) -> float | None:
-        if self._last_write is None or self._watchdog_timeout or not self._watchdog_ticks:
-            return None
-        return self._last_write + self._watchdog_ticks * WATCHDOG_TICK_S
+    def _watchdog_expiry(self) -> tuple[float, _Board] | None:
+        """The earliest pending watchdog expiry and its board."""
+        first: tuple[float, _Board] | None = None
+        for b in self._boards.values():
+            if b.last_write is None or b.watchdog_timeout or not b.watchdog_ticks:
+                continue
+            t = b.last_write + b.watchdog_ticks * WATCHDOG_TICK_S
+            if first is None or t < first[0]:
+                first = (t, b)
+        return first
 
-    def _trip_watchdog(self, t: float) -> None:
-        self._watchdog_timeout = True
-        for c in self._channels.values():
+    def _trip_watchdog(self, b: _Board, t: float) -> None:
+        b.watchdog_timeout = True
+        for c in b.channels.values():
             c.enable_request = False
         self.counters.watchdog_trips += 1
-        self.trips.append((t, "watchdog", 0))
+        self._trip(t, "watchdog", 0, b)
+
+    def _trip(self, t: float, kind: str, channel: int, b: _Board) -> None:
+        if b is self._primary:
+            self.trips.append((t, kind, channel))
+        self.trips_by_board.append((t, kind, b.board_id, channel))
 
     def _measured_bits(self, c: _Channel, on: bool) -> int:
         if c.actuator is None:
@@ -412,40 +483,44 @@ class EmulatedAmplifier:
         io = self.io
         low, high = io.current_safety_deadband_bits
         margin = io.current_safety_rail_margin_bits
-        for ch, c in self._channels.items():
-            if not self._amp_on(c, t):
-                c.error_since = None
-                continue
-            measured = self._measured_bits(c, True)
-            mismatch = (abs(measured - c.dac) > io.current_safety_max_error_bits
-                        and not low <= measured <= high
-                        and margin <= c.dac <= ADC_DAC_MAX - margin)
-            if not mismatch:
-                c.error_since = None
-            elif c.error_since is None:
-                c.error_since = t
-            elif t - c.error_since >= io.current_safety_duration_s - _EPS:
-                c.safety_disable, c.enable_request, c.error_since = True, False, None
-                self.counters.safety_trips[ch] += 1
-                self.trips.append((t, "safety", ch))
+        for b in self._boards.values():
+            for ch, c in b.channels.items():
+                if not self._amp_on(b, c, t):
+                    c.error_since = None
+                    continue
+                measured = self._measured_bits(c, True)
+                mismatch = (abs(measured - c.dac) > io.current_safety_max_error_bits
+                            and not low <= measured <= high
+                            and margin <= c.dac <= ADC_DAC_MAX - margin)
+                if not mismatch:
+                    c.error_since = None
+                elif c.error_since is None:
+                    c.error_since = t
+                elif t - c.error_since >= io.current_safety_duration_s - _EPS:
+                    c.safety_disable, c.enable_request, c.error_since = True, False, None
+                    if b is self._primary:
+                        self.counters.safety_trips[ch] += 1
+                    self._trip(t, "safety", ch, b)
 
     def _integrate_to(self, t: float) -> None:
         while t > self._time + _EPS:
             t0 = self._time
-            expiry = self._watchdog_expiry()
-            if expiry is not None and expiry <= t0 + _EPS:
-                self._trip_watchdog(t0)
+            pending = self._watchdog_expiry()
+            if pending is not None and pending[0] <= t0 + _EPS:
+                self._trip_watchdog(pending[1], t0)
                 continue
             if self._current_check:
                 self._check_current(t0)
+            expiry = None if pending is None else pending[0]
             t1 = t if expiry is None or expiry >= t - _EPS else expiry
             self._step_plant(t0, t1)
             self._time = t1
 
     def _step_plant(self, t0: float, t1: float) -> None:
         effort = [0.0] * _JOINTS
+        b = self._primary
         for j, c in enumerate(self._joint_channels):
-            on = self._amp_on(c, t0)
+            on = self._amp_on(b, c, t0)
             if on:
                 effort[j] = c.actuator.current_to_effort(c.current)
             if self._brakes[j] and not on:
@@ -469,20 +544,26 @@ class EmulatedAmplifier:
     # --- feedback -------------------------------------------------------------------------
     def _encoder_counts(self, c: _Channel) -> int:
         """Signed counter value relative to the 0x800000 preload."""
-        if c.actuator is None:
+        if c.actuator is None or c.joint is None:
             return c.encoder_offset
         return c.actuator.position_to_counts(self._plant.q[c.joint]) + c.encoder_offset
 
-    def _reading(self) -> Reading:
+    def reading(self, board_id: int | None = None) -> Reading:
+        """The feedback sample of a board now (primary board unless named)."""
+        b = self._board(board_id)
         t = self._time
         q_all, qd_all = self._plant.q, self._plant.qd
-        board_on = self._mv_good(t) and not self._watchdog_timeout
+        board_on = self._mv_good(b, t) and not b.watchdog_timeout
         channels = {}
-        for ch, c in self._channels.items():
+        for ch, c in b.channels.items():
             on = board_on and c.enable_request and not c.safety_disable    # _amp_on
             act = c.actuator
             if act is None:
                 counts, velocity, since, pot = c.encoder_offset, 0.0, math.inf, 0
+            elif c.joint is None:
+                # An idle actuator (the instrument's): at rest at its zero position.
+                counts, velocity, since = c.encoder_offset, 0.0, math.inf
+                pot = act.position_to_pot(0.0).value
             else:
                 q, qd = q_all[c.joint], qd_all[c.joint]
                 # The IO configuration's encoder line, kept unrounded for the edge timing.
@@ -500,8 +581,11 @@ class EmulatedAmplifier:
                 current=self._measured_bits(c, on), amp_status=on,
                 enable_request=c.enable_request, safety_amp_disable=c.safety_disable,
                 current_limited=c.current_limited, setpoint=c.setpoint)
-        return Reading(t, self._power, self._mv_good(t), self._relay, self._watchdog_timeout,
+        return Reading(t, b.power, self._mv_good(b, t), b.relay, b.watchdog_timeout,
                        channels)
+
+    def _reading(self) -> Reading:
+        return self.reading(None)
 
     def _push(self) -> None:
         if not self._link.pushes_feedback:
@@ -513,6 +597,8 @@ class EmulatedAmplifier:
             self._meter.opened(self._clock())
 
     def _respond(self, request: ReadRequest) -> None:
-        for packet in self._link.response(self._reading(), request):
+        packets = self._link.response(self, request)
+        for packet in packets:
             self.transport.send(packet)
-        self.counters.samples_sent += 1
+        if packets:
+            self.counters.samples_sent += 1

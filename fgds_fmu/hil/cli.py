@@ -70,8 +70,19 @@ def add_commands(subparsers) -> None:
         "amp", help="only the emulated amplifier, for another process or tool",
         description="Run the emulated QLA amplifier with the PSM plant in real time.")
     _common(a, duration_default=None)
-    a.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1:1394 if free)")
-    a.add_argument("--peer", help="UDP HOST:PORT of the host (required on udp)")
+    a.add_argument("--ip", default="127.0.0.1",
+                   help="udp: the address the host is given (-pudp:IP); with firmware 9 board "
+                        "b answers at IP + b in the last byte (default 127.0.0.1: boards 6 "
+                        "and 7 at 127.0.0.7 and 127.0.0.8)")
+    a.add_argument("--port", type=int, default=1394, help="udp port (default 1394, the FPGA's)")
+    a.add_argument("--firmware", type=int, choices=(8, 9), default=9,
+                   help="udp: firmware revision emulated: 9 Ethernet-only network (default), "
+                        "8 Ethernet/FireWire bridge (one hub at IP)")
+    a.add_argument("--no-broadcast", action="store_true",
+                   help="udp: do not listen on the subnet broadcast and multicast addresses "
+                        "(the project's adapter does not need them; a real host does)")
+    a.add_argument("--io-config", help="IO configuration: the project's psm_io.json format or a "
+                                       "sawRobotIO1394 JSON file (default: the shipped PSM1)")
     a.add_argument("--plant", choices=PLANT_KINDS, default="python")
     a.add_argument("--hold", action="store_true",
                    help="hold the joints (as power-off brakes would) while the amps are off, e.g. while "
@@ -151,14 +162,31 @@ def cmd_amp(args) -> int:
     from .loop import serve_amplifier
     from .session import open_amplifier
 
-    amplifier = open_amplifier(args.transport, channel=args.channel, bind=args.bind,
-                               peer=args.peer, plant=args.plant,
-                               amplifier_options={"brakes": (True, True, True)} if args.hold else None)
+    from .io_config import load_io_config
+
+    io = load_io_config(args.io_config) if args.io_config else default_box_config()
+    options = {"io_config": io, "link_options": {"firmware_version": args.firmware}}
+    if args.hold:
+        options["brakes"] = (True, True, True)
+    if args.transport != "udp":
+        del options["link_options"]
+    amplifier = open_amplifier(args.transport, channel=args.channel, ip=args.ip,
+                               port=args.port, plant=args.plant, amplifier_options=options,
+                               broadcast=not args.no_broadcast)
     transport = amplifier.transport
-    where = (f"udp {transport.local_address[0]}:{transport.local_address[1]}, peer "
-             f"{transport.peer[0]}:{transport.peer[1]}" if amplifier.protocol == "eth"
-             else f"{args.transport} channel {args.channel}")
-    print(f"fgds amp: emulated QLA board {amplifier.io.board_id} on {where}", flush=True)
+    if amplifier.protocol == "eth":
+        where = ", ".join(f"{'board ' + str(k) if isinstance(k, int) else k} {a[0]}:{a[1]}"
+                          for k, a in transport.addresses.items())
+        boards = "boards " + ", ".join(map(str, amplifier.board_ids))
+        print(f"fgds amp: emulated FPGA/QLA {boards} (firmware Rev {args.firmware}) on {where}",
+              flush=True)
+        if transport.multicast_error:
+            print(f"fgds amp: warning: {transport.multicast_error}", file=sys.stderr, flush=True)
+    else:
+        print(f"fgds amp: emulated QLA board {io.board_id} on {args.transport} channel "
+              f"{args.channel}", flush=True)
+    for note in getattr(io, "notes", ()):
+        print(f"fgds amp: io config: {note}", flush=True)
     stop = threading.Event()
     timer = threading.Timer(args.duration, stop.set) if args.duration else None
     try:
@@ -178,6 +206,15 @@ def cmd_amp(args) -> int:
     else:
         print("  amplifier: " + _counters_line(counters))
     return 0
+
+
+def default_box_config():
+    """The shipped PSM1 configuration with its instrument actuators (boards 6 and 7) when
+    the sawRobotIO1394-format file is there, else the joints-only psm_io.json."""
+    from .io_config import DEFAULT_IO_CONFIG, load_io_config
+
+    box = DEFAULT_IO_CONFIG.with_name("sawRobotIO1394-PSM1-fgds.json")
+    return load_io_config(box if box.exists() else None)
 
 
 # --- adapter ----------------------------------------------------------------------------

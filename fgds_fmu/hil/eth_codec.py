@@ -447,6 +447,63 @@ class QlaEthCodec:
         return (self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
                 + data + _U32.pack(crc32_1394(data)))
 
+    def pack_realtime_read(self, data: RealtimeRead) -> bytes:
+        """The 32 real-time quadlets (128 bytes), as a block response carries them."""
+        quadlets = [0] * self.layout.read_quadlets
+        scalars, per_channel = self._read_order
+        for index, value in zip(scalars, data[:len(scalars)]):
+            quadlets[index] = value
+        for indices, values in zip(per_channel, data[len(scalars):]):
+            if len(values) != NUM_CHANNELS:
+                raise ValueError(f"per-channel quadlets need {NUM_CHANNELS} values, got {values!r}")
+            for index, value in zip(indices, values):
+                quadlets[index] = value
+        try:
+            return self._read_struct.pack(*quadlets)
+        except struct.error as exc:
+            raise ValueError(f"real-time read value out of range: {exc}") from None
+
+    def unpack_realtime_read(self, block: bytes) -> RealtimeRead:
+        """Inverse of :meth:`pack_realtime_read`; PacketError on a wrong size or board."""
+        if len(block) != self._read_bytes:
+            raise PacketError("bad_data_length", f"real-time block of {len(block)} bytes, "
+                                                 f"expected {self._read_bytes}")
+        quadlets = self._read_struct.unpack(block)
+        scalars, per_channel = self._read_order
+        data = RealtimeRead(*(quadlets[i] for i in scalars),
+                            *(tuple(quadlets[i] for i in indices) for indices in per_channel))
+        if self._status.get(data.status, "BOARD_ID") != self.board_id:
+            raise PacketError("wrong_board", f"STATUS of board "
+                                             f"{self._status.get(data.status, 'BOARD_ID')}")
+        return data
+
+    @property
+    def write_block_bytes(self) -> int:
+        return self._write_bytes
+
+    def pack_write_block(self, dac: Sequence[int], control: int) -> bytes:
+        """The 6-quadlet real-time write block (header, 4 DAC quadlets, control)."""
+        if len(dac) != NUM_CHANNELS:
+            raise ValueError(f"dac needs {NUM_CHANNELS} quadlets, got {len(dac)}")
+        quadlets = [0] * self.layout.write_quadlets
+        quadlets[self._write_header_index] = self._write_header_value
+        for channel, (index, word) in enumerate(zip(self._write_dac_index, dac), start=1):
+            what = f"DAC_COMMAND channel {channel}"
+            quadlets[index] = self._checked_value(self._dac, word, what)
+            self._check_mode(quadlets[index], what)
+        quadlets[self._write_control_index] = self._checked_value(self._board, control,
+                                                                  "BOARD_CONTROL")
+        return self._write_struct.pack(*quadlets)
+
+    def unpack_write_block(self, block: bytes, tl: int = 0,
+                           no_forward: bool = False) -> BlockWrite:
+        """Validate and decode a 6-quadlet real-time write block of this board."""
+        if len(block) != self._write_bytes:
+            raise PacketError("bad_data_length", f"write block of {len(block)} bytes, "
+                                                 f"expected {self._write_bytes}")
+        return self._decode_write_block(b"\0" * self.layout.packets["block_write"]["DATA"].offset
+                                        + block, tl, no_forward)
+
     def encode_block_read_response(self, tl: int, data: RealtimeRead, extra: ExtraData) -> bytes:
         """FPGA side: the response to a block read request with transaction label ``tl``."""
         quadlets = [0] * self.layout.read_quadlets

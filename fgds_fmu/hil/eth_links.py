@@ -138,51 +138,59 @@ class EthAmpLink:
 
     def response(self, reading: Reading, request: ReadRequest) -> list[bytes]:
         """The block read response to ``request`` with the sample ``reading``."""
-        r = self._r
-        elapsed = reading.clock - (0.0 if self._last_read is None else self._last_read)
+        data = realtime_read(self._r, self._board_id, reading, self._last_read)
         self._last_read = reading.clock
-        # Ticks since the previous read; the counter clears on read and the host adds 1.
-        timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
-        enabled, safety = reading.amp_enabled_mask, reading.safety_mask
-        s = r.STATUS
-        status = (_put(4, s.NUM_CHANNELS) | _put(self._board_id, s.BOARD_ID)
-                  | _put(reading.watchdog_timeout, s.WATCHDOG_TIMEOUT) | _put(1, s.QUAD_DAC)
-                  | _put(reading.mv_good, s.MV_GOOD) | _put(reading.power, s.PWR_ENABLE)
-                  | _put(reading.relay, s.RELAY_FB) | _put(reading.relay, s.RELAY_ON)
-                  | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
-                  | _put(enabled, s.AMP_ENABLED))
-        digin = _put(reading.mv_good, r.DIGIN.MV_FB)
-        # Shifts as locals: this runs once per period for 4 channels x 7 quadlets.
-        pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
-        pos_s, ovf_s = r.ENC_POSITION.POSITION[0], r.ENC_POSITION.OVERFLOW[0]
-        per_s, dir_s, pov_s = (r.ENC_PERIOD.PERIOD[0], r.ENC_PERIOD.DIRECTION[0],
-                               r.ENC_PERIOD.OVERFLOW[0])
-        qtr_s, qdir_s, qov_s = r.ENC_QTR.PERIOD[0], r.ENC_QTR.DIRECTION[0], r.ENC_QTR.OVERFLOW[0]
-        run_s, run_ov = r.RUN_COUNTER.TIME[0], _put(1, r.RUN_COUNTER.OVERFLOW)
-        m = r.MOTOR_STATUS
-        on_s, req_s, lim_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
-                                            m.CURRENT_CONTROL_ERROR[0],
-                                            m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
-        adc, pos, period, qtr, run, mstat = [], [], [], [], [], []
-        for ch in CHANNELS:
-            c = reading.channels[ch]
-            adc.append(c.pot << pot_s | c.current << cur_s)
-            pos.append(c.encoder << pos_s | c.overflow << ovf_s)
-            ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
-            period.append(ticks << per_s | direction << dir_s | overflow << pov_s)
-            # Constant velocity over the last cycle: each quarter took a quarter period.
-            qtr.append((ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s)
-            since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
-            run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
-                       else ENCODER_PERIOD_MAX << run_s | run_ov)
-            mstat.append(c.amp_status << on_s | c.enable_request << req_s
-                         | c.current_limited << lim_s | c.safety_amp_disable << saf_s
-                         | c.setpoint << set_s)
-        data = RealtimeRead(timestamp, status, digin, 0, tuple(adc), tuple(pos), tuple(period),
-                            tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
         errors = sum(self._counters.rejected.values())
         extra = ExtraData(0, self.codec.bus_generation, 0, errors & 0xFF, 0, 0)
         return [self.codec.encode_block_read_response(request.tl, data, extra)]
+
+
+def realtime_read(r: _Registers, board_id: int, reading: Reading,
+              last_read: float | None, temperature: int = 0) -> RealtimeRead:
+    """The Rev 8/9 real-time block of one board for the sample ``reading``.
+
+    ``last_read`` is the clock of the previous block read (None: none yet): TIMESTAMP is the
+    sysclk ticks since then, less one (the counter clears on read and the host adds 1).
+    """
+    elapsed = reading.clock - (0.0 if last_read is None else last_read)
+    timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
+    enabled, safety = reading.amp_enabled_mask, reading.safety_mask
+    s = r.STATUS
+    status = (_put(4, s.NUM_CHANNELS) | _put(board_id, s.BOARD_ID)
+              | _put(reading.watchdog_timeout, s.WATCHDOG_TIMEOUT) | _put(1, s.QUAD_DAC)
+              | _put(reading.mv_good, s.MV_GOOD) | _put(reading.power, s.PWR_ENABLE)
+              | _put(reading.relay, s.RELAY_FB) | _put(reading.relay, s.RELAY_ON)
+              | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
+              | _put(enabled, s.AMP_ENABLED))
+    digin = _put(reading.mv_good, r.DIGIN.MV_FB)
+    # Shifts as locals: this runs once per period for 4 channels x 7 quadlets.
+    pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
+    pos_s, ovf_s = r.ENC_POSITION.POSITION[0], r.ENC_POSITION.OVERFLOW[0]
+    per_s, dir_s, pov_s = (r.ENC_PERIOD.PERIOD[0], r.ENC_PERIOD.DIRECTION[0],
+                           r.ENC_PERIOD.OVERFLOW[0])
+    qtr_s, qdir_s, qov_s = r.ENC_QTR.PERIOD[0], r.ENC_QTR.DIRECTION[0], r.ENC_QTR.OVERFLOW[0]
+    run_s, run_ov = r.RUN_COUNTER.TIME[0], _put(1, r.RUN_COUNTER.OVERFLOW)
+    m = r.MOTOR_STATUS
+    on_s, req_s, lim_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+                                        m.CURRENT_CONTROL_ERROR[0],
+                                        m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
+    adc, pos, period, qtr, run, mstat = [], [], [], [], [], []
+    for ch in CHANNELS:
+        c = reading.channels[ch]
+        adc.append(c.pot << pot_s | c.current << cur_s)
+        pos.append(c.encoder << pos_s | c.overflow << ovf_s)
+        ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
+        period.append(ticks << per_s | direction << dir_s | overflow << pov_s)
+        # Constant velocity over the last cycle: each quarter took a quarter period.
+        qtr.append((ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s)
+        since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
+        run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
+                   else ENCODER_PERIOD_MAX << run_s | run_ov)
+        mstat.append(c.amp_status << on_s | c.enable_request << req_s
+                     | c.current_limited << lim_s | c.safety_amp_disable << saf_s
+                     | c.setpoint << set_s)
+    return RealtimeRead(timestamp, status, digin, temperature, tuple(adc), tuple(pos),
+                        tuple(period), tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
 
 
 class EthHostLink:

@@ -31,6 +31,10 @@ class BoardRequest(NamedTuple):
     power: bool | None = None
     relay: bool | None = None
     watchdog_ticks: int | None = None     #: 5.208333 µs ticks, 0 disables
+    #: board ID (Ethernet: several boards share one link); None = the link's own board.
+    #: A request with every field None is still a register write: it refreshes the
+    #: watchdog of its board, as any write does on the FPGA.
+    board: int | None = None
 
 
 class AxisRequest(NamedTuple):
@@ -40,6 +44,7 @@ class AxisRequest(NamedTuple):
     dac: int | None = None
     enable: bool | None = None
     mode: int = 0                         #: 0 current, 1 voltage
+    board: int | None = None
 
 
 class PreloadRequest(NamedTuple):
@@ -47,12 +52,19 @@ class PreloadRequest(NamedTuple):
 
     channel: int
     counts: int
+    board: int | None = None
 
 
 class ReadRequest(NamedTuple):
-    """A real-time block read (UDP); ``tl`` is echoed in the response."""
+    """A request that needs an answer (UDP); ``tl`` is echoed in the response.
+
+    ``packet`` is the decoded request when the link needs it to answer (the emulated
+    FPGA answers any read, of any board, to the address it came from).
+    """
 
     tl: int
+    board: int | None = None
+    packet: object = None
 
 
 Request = Union[BoardRequest, AxisRequest, PreloadRequest, ReadRequest]
@@ -159,4 +171,6 @@ def base_transport(transport: Transport) -> Transport:
 
 def protocol_of(transport: Transport) -> str:
     """"eth" for a UDP endpoint, "can" for anything else (a python-can bus)."""
-    return "eth" if isinstance(base_transport(transport), UdpTransport) else "can"
+    base = base_transport(transport)
+    return "eth" if isinstance(base, UdpTransport) or getattr(base, "protocol", "") == "eth" \
+        else "can"

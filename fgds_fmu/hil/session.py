@@ -221,9 +221,26 @@ def _transport_pair(transport: str, channel) -> tuple[Transport, Transport]:
         raise
 
 
-def open_amplifier(transport: str, *, channel=None, bind: str | None = None,
-                   peer: str | None = None, plant: str = "python",
-                   amplifier_options: dict | None = None) -> EmulatedAmplifier:
+def fpga_transport(io: PsmIoConfig, ip: str | None, link_options: dict, *,
+                   port: int | None = None, broadcast: bool = True):
+    """The UDP endpoints of the emulated boards of ``io`` for a host pointed at ``ip``."""
+    from .fpga_udp import FpgaUdpTransport
+
+    boards = sorted({io.board_id, *(b for b, _ in getattr(io, "idle_actuators", ()))})
+    try:
+        return FpgaUdpTransport(boards, ip or "127.0.0.1",
+                                firmware_version=link_options.get("firmware_version", 9),
+                                hub=link_options.get("hub"),
+                                port=FPGA_PORT if port is None else port,
+                                broadcast=broadcast, multicast=broadcast)
+    except OSError as exc:
+        raise ValueError(str(exc.strerror or exc)) from None
+
+
+def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
+                   port: int | None = None, plant: str = "python",
+                   amplifier_options: dict | None = None,
+                   broadcast: bool = True) -> EmulatedAmplifier:
     """A stand-alone emulated amplifier on a wall clock; the caller closes its transport.
 
     The arm starts at rest where the default trajectory starts, which is where a
@@ -233,7 +250,9 @@ def open_amplifier(transport: str, *, channel=None, bind: str | None = None,
 
     options = {"q0": SinusoidTrajectory().sample(0.0)[0], **(amplifier_options or {})}
     if transport == "udp":
-        link = udp_transport(peer, amplifier_bind(bind), "amplifier")
+        link = fpga_transport(options.get("io_config") or load_io_config(), ip,
+                              dict(options.get("link_options") or {}), port=port,
+                              broadcast=broadcast)
     else:
         link = can_transport(transport, channel)
     try:

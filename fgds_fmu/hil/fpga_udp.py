@@ -1,0 +1,176 @@
+"""The network side of the emulated controller box: where its FPGA boards listen on UDP.
+
+A real dVRK host (jhu-cisst/mechatronics-software ``lib/code/EthUdpPort.cpp``) is given one
+address, ``-pudp:IP`` (default 169.254.0.100), and reaches
+
+* board ``b`` at IP + ``b`` in its last byte (Ethernet-only network, firmware Rev 9:
+  ``PacketSend`` with ``ip_offset = node``; the board adds its ID to the written IP,
+  ``EthernetIO.v``), or every board through the one hub at IP (bridge, Rev 8);
+* all boards at the subnet broadcast address of IP (``SocketInternals::Open``: /8 below
+  128, /16 below 192, /24 below 224) while no board has told it its firmware, then at the
+  multicast group 224.0.0.100 (``ETH_UDP_MULTICAST_DEFAULT_IP``), always on port 1394.
+
+:class:`FpgaUdpTransport` binds exactly those addresses -- by default on loopback, from
+127.0.0.1: boards 6 and 7 at 127.0.0.7 and 127.0.0.8 -- and hands every datagram to the
+link with ``via`` saying how it arrived (the board whose address it reached, or
+"broadcast"/"multicast"). Replies go back to the address and port the request came from,
+sent from the answering board's own address, as the firmware answers
+(``Firewire_Header_Reply``, ``bc_hostIP``/``bc_UDP_hostPort``). Any host may talk to it,
+as to a real FPGA. The broadcast and multicast sockets only receive: a real host library
+sends to those addresses, so run one only in a network namespace holding nothing but
+loopback (README, "A real dVRK host").
+"""
+from __future__ import annotations
+
+import ipaddress
+import select
+import socket
+import struct
+from typing import Iterable
+
+from .transport import Transport, _deadline, _remaining
+
+FPGA_PORT = 1394
+MULTICAST_GROUP = "224.0.0.100"   #: UDP_MULTICAST_FPGA_DEFAULT (firmware Constants.v)
+_MAX_DATAGRAM = 65535
+
+
+class Datagram(bytes):
+    """A received payload and how it arrived: ``via`` is a board ID (its own address),
+    "broadcast" or "multicast"; ``source`` the sender's (ip, port)."""
+
+    via: object = None
+    source: tuple[str, int] | None = None
+
+
+def subnet_broadcast(ip: str) -> str:
+    """The broadcast address the host library uses for ``ip``: classful, /8 below 128, /16
+    below 192, /24 below 224 (``s_addr | 0xffffff00`` etc. on the little-endian s_addr)."""
+    first = int(ip.split(".")[0])
+    bits = 8 if first < 128 else 16 if first < 192 else 24 if first < 224 else 0
+    net = ipaddress.IPv4Network(f"{ip}/{bits}", strict=False)
+    return str(net.broadcast_address)
+
+
+def board_address(ip: str, board: int) -> str:
+    """IP + ``board`` in the last byte (EthUdpPort ``ip_offset``), as the firmware sets it."""
+    parts = [int(p) for p in ip.split(".")]
+    parts[3] = (parts[3] + board) & 0xFF
+    return ".".join(map(str, parts))
+
+
+class FpgaUdpTransport(Transport[bytes]):
+    """UDP endpoints of the boards ``board_ids`` for a host pointed at ``ip``.
+
+    ``firmware_version`` 9: one address per board; 8: the hub alone at ``ip``.
+    ``broadcast``/``multicast`` add the shared receive sockets (a real host needs them to
+    find the boards; the project's own adapter addresses boards directly). ``port`` is
+    1394 on a real link; tests may pick another.
+    """
+
+    protocol = "eth"
+
+    def __init__(self, board_ids: Iterable[int], ip: str = "127.0.0.1", *,
+                 firmware_version: int = 9, port: int = FPGA_PORT, broadcast: bool = True,
+                 multicast: bool = True, hub: int | None = None) -> None:
+        super().__init__()
+        try:
+            ipaddress.IPv4Address(ip)
+        except ValueError:
+            raise ValueError(f"not an IPv4 address: {ip!r}") from None
+        ids = sorted(set(board_ids))
+        self.ip, self.port = ip, port
+        self._socks: dict[socket.socket, object] = {}
+        self._by_node: dict[int, socket.socket] = {}
+        self.multicast_error: str | None = None
+        self.addresses: dict[object, tuple[str, int]] = {}
+        try:
+            if firmware_version >= 9:
+                for b in ids:
+                    sock = self._bind(board_address(ip, b), port)
+                    self._socks[sock], self._by_node[b] = b, sock
+                    self.addresses[b] = sock.getsockname()[:2]
+            else:
+                sock = self._bind(ip, port)
+                self._socks[sock] = None
+                self._by_node[hub if hub is not None else ids[0]] = sock
+                self.addresses["hub"] = sock.getsockname()[:2]
+            self._reply_sock = next(iter(self._socks))
+            if broadcast:
+                sock = self._bind(subnet_broadcast(ip), self.addresses_port())
+                self._socks[sock] = "broadcast"
+                self.addresses["broadcast"] = sock.getsockname()[:2]
+            if multicast:
+                try:
+                    sock = self._bind(MULTICAST_GROUP, self.addresses_port())
+                    self._socks[sock] = "multicast"
+                    membership = struct.pack("4s4s", socket.inet_aton(MULTICAST_GROUP),
+                                             socket.inet_aton(self.addresses_local()))
+                    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+                    self.addresses["multicast"] = sock.getsockname()[:2]
+                except OSError as exc:
+                    self._socks.pop(sock, None)
+                    sock.close()
+                    self.multicast_error = (f"cannot join {MULTICAST_GROUP}: {exc.strerror}; a "
+                                            f"host using the broadcast protocols will not "
+                                            f"reach the boards (needs a multicast route)")
+        except OSError:
+            self._close()
+            raise
+        self._last_source: tuple[str, int] | None = None
+
+    def addresses_port(self) -> int:
+        return next(iter(self.addresses.values()))[1]
+
+    def addresses_local(self) -> str:
+        return next(iter(self.addresses.values()))[0]
+
+    @staticmethod
+    def _bind(host: str, port: int) -> socket.socket:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind((host, port))
+            sock.setblocking(False)
+        except OSError as exc:
+            sock.close()
+            raise OSError(exc.errno, f"cannot bind UDP {host}:{port}: {exc.strerror}") from None
+        return sock
+
+    def send(self, frame: bytes) -> None:
+        """A reply, to the sender of the latest request, from the answering board's address
+        (the source node of the 1394 response header)."""
+        self._check_open()
+        if self._last_source is None:
+            return
+        node = (frame[5] & 0x3F) if len(frame) >= 8 else None
+        sock = self._by_node.get(node, self._reply_sock)
+        sock.sendto(frame, self._last_source)
+        self.counters.sent += 1
+
+    def recv(self, timeout: float | None = None) -> bytes | None:
+        self._check_open()
+        deadline = _deadline(timeout)
+        socks = list(self._socks)
+        while True:
+            for sock in socks:
+                try:
+                    payload, source = sock.recvfrom(_MAX_DATAGRAM)
+                except BlockingIOError:
+                    continue
+                self.counters.received += 1
+                self._last_source = source[:2]
+                datagram = Datagram(payload)
+                datagram.via, datagram.source = self._socks[sock], source[:2]
+                return datagram
+            remaining = _remaining(deadline)
+            if remaining == 0.0:
+                return None
+            readable, _, _ = select.select(socks, [], [], remaining)
+            if not readable:
+                return None
+
+    def _close(self) -> None:
+        for sock in self._socks:
+            sock.close()
+        self._socks.clear()
