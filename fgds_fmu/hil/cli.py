@@ -186,7 +186,7 @@ def cmd_amp(args) -> int:
         print(f"fgds amp: emulated QLA board {io.board_id} on {args.transport} channel "
               f"{args.channel}", flush=True)
     for note in getattr(io, "notes", ()):
-        print(f"fgds amp: io config: {note}", flush=True)
+        print(f"fgds amp: io config: {note}", file=sys.stderr, flush=True)
     stop = threading.Event()
     timer = threading.Timer(args.duration, stop.set) if args.duration else None
     try:

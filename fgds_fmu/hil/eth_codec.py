@@ -412,13 +412,13 @@ class QlaEthCodec:
             raise ValueError(f"{what}: control mode {mode} is neither current (0) nor voltage (1)")
 
     # --- encode ------------------------------------------------------------------------
-    def encode_block_read_request(self, tl: int, *, no_forward: bool = False) -> bytes:
+    def encode_block_read_request(self, tl: int, *, no_forward: bool = True) -> bytes:
         """Request the 32-quadlet real-time block (address 0, 128 bytes)."""
         header = self._request_q0(tl, "BREAD") + self._request_q1_bytes + self._read_request_tail
         return self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
 
     def encode_quadlet_write(self, tl: int, address: int, value: int, *,
-                             no_forward: bool = False) -> bytes:
+                             no_forward: bool = True) -> bytes:
         """Write one supported register (see ``quadlet_write_addresses`` in the JSON)."""
         address = operator.index(address)
         target = self.layout.quadlet_writes.get(address)
@@ -430,7 +430,7 @@ class QlaEthCodec:
         return self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
 
     def encode_block_write(self, tl: int, dac: Sequence[int], control: int, *,
-                           no_forward: bool = False) -> bytes:
+                           no_forward: bool = True) -> bytes:
         """Real-time block write: ``dac`` = 4 DAC_COMMAND quadlets, ``control`` = BOARD_CONTROL."""
         if len(dac) != NUM_CHANNELS:
             raise ValueError(f"dac needs {NUM_CHANNELS} quadlets, got {len(dac)}")
@@ -530,10 +530,13 @@ class QlaEthCodec:
         if not isinstance(packet, (bytes, bytearray)):
             raise TypeError(f"packet must be bytes or bytearray, not {type(packet).__name__}")
 
-    def _check_crcs(self, packet: bytes, kind: str) -> None:
+    def _check_crcs(self, packet: bytes, kind: str, strict: bool = True) -> None:
         parts = self.layout.packets[kind]
         for name, (start, end) in self.layout.crc_ranges[kind].items():
-            if crc32_1394(packet[start:end]) != _u32(packet, parts[name]):
+            stored = _u32(packet, parts[name])
+            if stored == 0 and not strict:
+                continue               # real firmware sends zero CRCs (EthernetIO.v)
+            if crc32_1394(packet[start:end]) != stored:
                 reason = "bad_header_crc" if name == "HEADER_CRC" else "bad_data_crc"
                 raise PacketError(reason, f"{kind} {name} mismatch")
 
@@ -627,15 +630,17 @@ class QlaEthCodec:
         self._check_strict(self._board, control, "BOARD_CONTROL")
         return BlockWrite(tl, dac, control, no_forward)  # type: ignore[arg-type]
 
-    def decode_response(self, packet: bytes | bytearray) -> BlockReadResponse:
-        """Host side: validate and decode a block read response."""
+    def decode_response(self, packet: bytes | bytearray, *,
+                        strict: bool = False) -> BlockReadResponse:
+        """Host side: validate and decode a block read response. Zero CRCs, as the real
+        firmware sends them, pass unless ``strict``."""
         self._check_bytes(packet)
         packet = bytes(packet)
         lay = self.layout
         if len(packet) != self._response_size:
             raise PacketError("bad_length", f"{len(packet)} bytes; a block read response is "
                                             f"{self._response_size}")
-        self._check_crcs(packet, "block_read_response")
+        self._check_crcs(packet, "block_read_response", strict)
         parts = lay.packets["block_read_response"]
         q0 = self._q0.unpack(_u32(packet, parts["Q0"]))
         if q0["TCODE"] != lay.tcodes["BRESPONSE"]:
@@ -660,9 +665,7 @@ class QlaEthCodec:
         extra = ExtraData(*_EXTRA.unpack(packet[parts["EXTRA"].offset:parts["EXTRA"].end]))
         if extra.flags & self._extra_flags.reserved_mask:
             raise PacketError("bad_extra", f"reserved extra flags {extra.flags:#04x}")
-        if extra.fw_bus_generation != self.bus_generation:
-            raise PacketError("bad_extra", f"bus generation {extra.fw_bus_generation}, "
-                                           f"expected {self.bus_generation}")
+        # The bus generation is adopted, not checked: a host follows the FPGA's (InitNodes).
         quadlets = self._read_struct.unpack(packet[parts["DATA"].offset:parts["DATA"].end])
         scalars, per_channel = self._read_order
         data = RealtimeRead(*(quadlets[i] for i in scalars),

@@ -11,7 +11,9 @@ once into (shift, mask) pairs so that packing a response costs shifts and ORs on
 """
 from __future__ import annotations
 
+from . import fw_packet as fw
 from .eth_codec import (
+    PacketError,
     BlockReadRequest,
     BlockReadResponse,
     BlockWrite,
@@ -194,19 +196,32 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
 
 
 class EthHostLink:
-    """Host side: one block read per cycle, block writes and quadlet writes out."""
+    """Host side, as the dVRK host library talks to a board (``EthBasePort.cpp``).
+
+    One 6-bit transaction label counter for every request (``fw_tl``), the NOFORWARD flag
+    on an Ethernet-only network (firmware Rev 9; ``bridge=True`` for a Rev 8 hub), the
+    board addressed by its ID. A response counts if it is a block response from this
+    board to the outstanding read, with its label and length -- what the library checks
+    (``CheckFirewirePacket``); CRCs are checked when non-zero (real firmware sends zeros)
+    and always with ``strict=True``. ``bus_generation`` is adopted from the responses, as
+    ``InitNodes`` does.
+    """
 
     def __init__(self, board_id: int, channels: tuple[int, ...],
-                 layout: EthLayout | None = None) -> None:
+                 layout: EthLayout | None = None, *, bridge: bool = False,
+                 strict: bool = False, node: int | None = None) -> None:
         self.codec = QlaEthCodec(board_id, layout=layout)
         self.channels = tuple(channels)
+        self.board_id = board_id
+        self.node = board_id if node is None else node
+        self.no_forward = not bridge
+        self.strict = strict
+        self.bus_generation = 0
         lay = self.codec.layout
         self._r = _Registers(lay)
         self._watchdog_address = next(a for a, (name, _, _) in lay.quadlet_writes.items()
                                       if name == "WATCHDOG")
-        self._read_tl = SequenceCounter(lay.tl_bits)
-        self._write_tl = SequenceCounter(lay.tl_bits)
-        self._quadlet_tl = SequenceCounter(lay.tl_bits)
+        self._tl = SequenceCounter(lay.tl_bits)
         self._tracker = SequenceTracker(lay.tl_bits)
         self._counters = LinkCounters()
         self._pending: int | None = None     # label of the outstanding read request
@@ -222,30 +237,53 @@ class EthHostLink:
 
     def open_cycle(self) -> list[bytes]:
         """The block read request of this cycle; an unanswered earlier one is abandoned."""
-        tl = self._read_tl.next()
+        tl = self._tl.next()
         self._pending = tl
-        return [self.codec.encode_block_read_request(tl)]
+        return [fw.encode_block_read(self.node, tl, 0, 4 * self.codec.layout.read_quadlets,
+                                     no_forward=self.no_forward,
+                                     bus_generation=self.bus_generation)]
 
     def accept(self, packet: bytes) -> bool:
         """Decode one response; True if it answers the outstanding request."""
         counters = self._counters
-        response = counters.admit(self.codec.decode_response, packet)
-        if response is None or self._tracker.classify(response.tl) is not SeqClass.NEW:
+        response = counters.admit(self._decode, packet)
+        if response is None:
             return False
-        if response.tl != self._pending:
+        tl, block, generation = response
+        if self._tracker.classify(tl) is not SeqClass.NEW:
+            return False
+        if tl != self._pending:
             self.unexpected_label += 1
+            return False
+        try:
+            data = self.codec.unpack_realtime_read(block)
+        except PacketError as exc:
+            counters.rejected[exc.reason] += 1
             return False
         counters.accepted += 1
         self._pending = None
-        self._sample = self._reading(response)
+        self.bus_generation = generation
+        self._sample = self._reading(data)
         return True
+
+    def _decode(self, packet: bytes):
+        r = fw.decode_response(packet, strict=self.strict)
+        if r.tcode != fw.BRESPONSE:
+            raise PacketError("unknown_tcode", f"tcode {r.tcode} where a block response "
+                                               f"was expected")
+        if r.src_node != self.node:
+            raise PacketError("wrong_node", f"response from node {r.src_node}, expected "
+                                            f"{self.node}")
+        if r.rcode:
+            raise PacketError("bad_rcode", f"response code {r.rcode}")
+        return r.tl, r.block, r.bus_generation
 
     def take_sample(self) -> Reading | None:
         sample, self._sample = self._sample, None
         return sample
 
-    def _reading(self, response: BlockReadResponse) -> Reading:
-        r, d = self._r, response.data
+    def _reading(self, d: RealtimeRead) -> Reading:
+        r = self._r
         self._clock += (d.timestamp + 1) / SYSCLK_HZ
         s = d.status
         pos_s, pos_m = r.ENC_POSITION.POSITION
@@ -286,10 +324,12 @@ class EthHostLink:
         """A watchdog quadlet write (if ``board`` sets it), then the real-time block write."""
         r = self._r
         packets = []
+        gen, nf = self.bus_generation, self.no_forward
         if board is not None and board.watchdog_ticks is not None:
-            packets.append(self.codec.encode_quadlet_write(
-                self._quadlet_tl.next(), self._watchdog_address,
-                _put(board.watchdog_ticks, r.WATCHDOG.PERIOD)))
+            packets.append(fw.encode_quadlet_write(
+                self.node, self._tl.next(), self._watchdog_address,
+                _put(board.watchdog_ticks, r.WATCHDOG.PERIOD), no_forward=nf,
+                bus_generation=gen))
         words = [0] * len(CHANNELS)
         d = r.DAC_COMMAND
         for axis in axes:
@@ -305,5 +345,7 @@ class EthHostLink:
             control |= _put(1, b.PWR_ENABLE_MASK) | _put(board.power, b.PWR_ENABLE)
         if board is not None and board.relay is not None:
             control |= _put(1, b.SAFETY_RELAY_MASK) | _put(board.relay, b.SAFETY_RELAY)
-        packets.append(self.codec.encode_block_write(self._write_tl.next(), words, control))
+        packets.append(fw.encode_block_write(self.node, self._tl.next(), 0,
+                                             self.codec.pack_write_block(words, control),
+                                             no_forward=nf, bus_generation=gen))
         return packets

@@ -168,7 +168,7 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
     clock = SimClock() if mode == "lockstep" else WallClock()
     closables: list = []
     try:
-        host, amp = _transport_pair(transport, channel)
+        host, amp = _transport_pair(transport, channel, io)
         closables += [host, amp]
         if log is not None:
             host = LoggedTransport(host, log)
@@ -200,15 +200,22 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
                       adapter_meter, closables)
 
 
-def _transport_pair(transport: str, channel) -> tuple[Transport, Transport]:
+def _transport_pair(transport: str, channel, io: PsmIoConfig) -> tuple[Transport, Transport]:
     """(host side, amplifier side) of one link."""
     if transport == "udp":
-        amp_port = _free_udp_port()
-        host = udp_transport(("127.0.0.1", amp_port), ("127.0.0.1", 0), "adapter")
+        # The emulated boards at 127.0.0.1 + board ID (firmware Rev 9) on a free port; the
+        # adapter talks to its board's address, as to a real FPGA. No broadcast sockets: the
+        # project's adapter addresses its board directly.
+        from .fpga_udp import board_address
+
+        board = io.board_id
+        port = _free_udp_port(board_address("127.0.0.1", board))
+        amp = fpga_transport(io, "127.0.0.1", {}, port=port, broadcast=False)
         try:
-            amp = udp_transport(host.local_address, ("127.0.0.1", amp_port), "amplifier")
+            host = udp_transport((board_address("127.0.0.1", board), port), ("127.0.0.1", 0),
+                                 "adapter")
         except Exception:
-            host.close()
+            amp.close()
             raise
         return host, amp
     if transport == "virtual" and channel is None:
@@ -227,6 +234,8 @@ def fpga_transport(io: PsmIoConfig, ip: str | None, link_options: dict, *,
     from .fpga_udp import FpgaUdpTransport
 
     boards = sorted({io.board_id, *(b for b, _ in getattr(io, "idle_actuators", ()))})
+    if port is not None and not 0 <= port <= 0xFFFF:
+        raise ValueError(f"--port {port}: port must be 0..65535")
     try:
         return FpgaUdpTransport(boards, ip or "127.0.0.1",
                                 firmware_version=link_options.get("firmware_version", 9),

@@ -291,10 +291,12 @@ class UdpRig:
     """An amplifier on a UDP socket of 127.0.0.1 and a raw host (codec + socket)."""
 
     def __init__(self, **amp_kwargs):
+        from fgds_fmu.hil.fpga_udp import FpgaUdpTransport, board_address
         self.clock = SimClock()
         port = free_udp_port()
-        self.host = UdpTransport(("127.0.0.1", port))
-        self.amp_udp = UdpTransport(self.host.local_address, bind=("127.0.0.1", port))
+        self.amp_udp = FpgaUdpTransport([BOARD], "127.0.0.1", port=port, broadcast=False,
+                                        multicast=False)
+        self.host = UdpTransport((board_address("127.0.0.1", BOARD), port))
         self.codec = QlaEthCodec(BOARD)
         self.amp = EmulatedAmplifier(self.amp_udp, clock=self.clock, **amp_kwargs)
         self.amp.start()
@@ -324,7 +326,8 @@ def test_udp_reads_writes_watchdog_and_preload(udp_rig, io_config):
     status = lay.registers["STATUS"]
     response = r.exchange(r.codec.encode_block_read_request(5))
     assert response.tl == 5 and status.get(response.data.status, "BOARD_ID") == BOARD
-    assert r.exchange(r.codec.encode_block_read_request(5)) is None      # duplicate
+    # The firmware answers a repeated request again: labels are echoed, never ranked.
+    assert r.exchange(r.codec.encode_block_read_request(5)).tl == 5
     assert r.exchange(r.codec.encode_quadlet_write(0, 0x0000, 0x000C0000)) is None  # power
     yaw = io_config.actuators[0]
     dac = yaw.current_to_dac(0.5).value

@@ -72,8 +72,9 @@ def test_hil_realtime_prints_timing(capsys):
     (["hil", "--transport", "socketcan"], "--channel is required"),
     (["hil", "--transport", "udp", "--log", "x.log"], "needs a CAN transport"),
     (["adapter", "--transport", "udp"], "--peer HOST:PORT is required for the adapter"),
-    (["amp", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT"),
-    (["amp", "--transport", "udp", "--peer", "127.0.0.1:99999"], "port must be 0..65535"),
+    (["amp", "--transport", "udp", "--ip", "localhost"], "not an IPv4 address"),
+    (["amp", "--transport", "udp", "--port", "99999"], "port must be 0..65535"),
+    (["adapter", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT"),
 ])
 def test_bad_input_gives_one_line_errors(capsys, argv, message):
     code, out, err = run_cli(capsys, *argv)
@@ -108,21 +109,23 @@ def _free_port():
 def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     amp_port, host_port = _free_port(), _free_port()
     amp = subprocess.Popen(
-        [sys.executable, "-m", "fgds_fmu.hil.cli", "amp", "--transport", "udp", "--bind",
-         f"127.0.0.1:{amp_port}", "--peer", f"127.0.0.1:{host_port}", "--plant", "fmu",
+        [sys.executable, "-m", "fgds_fmu.hil.cli", "amp", "--transport", "udp", "--port",
+         str(amp_port), "--no-broadcast", "--plant", "fmu", "--rate", "500",
          "--duration", "3.0", "--hold", "--json"], stdout=subprocess.PIPE, text=True)
     try:
         banner = amp.stdout.readline()
-        assert banner.startswith("fgds amp: emulated QLA board 6 on udp 127.0.0.1:")
+        # Firmware Rev 9 addressing: board 6 answers at 127.0.0.1 + 6.
+        assert banner.startswith("fgds amp: emulated FPGA/QLA boards 6")
+        assert f"board 6 127.0.0.7:{amp_port}" in banner
         time.sleep(0.5)  # the amps are off: without --hold the arm would be falling by now
         code, out, _ = run_cli(capsys, "adapter", "--transport", "udp", "--bind",
-                               f"127.0.0.1:{host_port}", "--peer", f"127.0.0.1:{amp_port}",
-                               "--duration", "1.0", "--json")
+                               f"127.0.0.1:{host_port}", "--peer", f"127.0.0.7:{amp_port}",
+                               "--rate", "500", "--duration", "1.0", "--json")
         rest, _ = amp.communicate(timeout=30)
     finally:
         amp.kill()
     adapter = json.loads(out)
-    assert code == 0 and adapter["adapter"]["fresh"] > 100
+    assert code == 0 and adapter["adapter"]["fresh"] > 100, adapter["reason"]
     # Switched off at the end; on a loaded machine a stall may have cut the feedback first.
     assert adapter["state"] == "disabled"
     assert adapter["reason"] == "power off" or adapter["reason"].startswith("feedback lost")

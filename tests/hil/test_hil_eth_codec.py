@@ -77,7 +77,9 @@ def test_layout_matches_the_reference(eth_layout):
 
 def test_request_headers_follow_make_1394_header(eth_codec, ref):
     packet = eth_codec.encode_block_read_request(tl=5)
-    assert packet[:2] == b"\x00\x00"                                 # flags, bus generation
+    # NOFORWARD, bus generation 0: what the host library sends on an Ethernet-only network
+    # (make_write_header: NOFORWARD whenever it does not use the FireWire bridge)
+    assert packet[:2] == b"\x01\x00"
     q = [int.from_bytes(packet[2 + 4 * i:6 + 4 * i], "big") for i in range(5)]
     assert q[0] == (0xFFC0 | BOARD) << 16 | 5 << 10 | 5 << 4         # BREAD
     assert q[1] == 0xFFD0 << 16 and q[2] == 0 and q[3] == 128 << 16
@@ -91,13 +93,13 @@ def test_request_headers_follow_make_1394_header(eth_codec, ref):
 
 def test_round_trips(eth_codec, eth_layout):
     assert eth_codec.decode_request(eth_codec.encode_block_read_request(7)) == \
-        BlockReadRequest(7, False)
+        BlockReadRequest(7, True)
     dac = [eth_layout.registers["DAC_COMMAND"].pack(VALID=1, ENABLE_MASK=1, ENABLE=1,
                                                     DAC=0x8000 + ch) for ch in range(4)]
     packet = eth_codec.encode_block_write(8, dac, 0x000C0000)
-    assert eth_codec.decode_request(packet) == BlockWrite(8, tuple(dac), 0x000C0000, False)
+    assert eth_codec.decode_request(packet) == BlockWrite(8, tuple(dac), 0x000C0000, True)
     packet = eth_codec.encode_quadlet_write(9, 0x0003, 0x1680)     # watchdog 30 ms
-    assert eth_codec.decode_request(packet) == QuadletWrite(9, 3, 0x1680, False)
+    assert eth_codec.decode_request(packet) == QuadletWrite(9, 3, 0x1680, True)
     data, extra = _read_data(eth_layout, PWR_ENABLE=1), ExtraData(0x10, 0, 1, 2, 300, 400)
     response = eth_codec.encode_block_read_response(10, data, extra)
     assert len(response) == 160
@@ -164,7 +166,8 @@ def test_response_rejections(eth_codec, eth_layout):
     other_node = QlaEthCodec(BOARD, node=9, layout=eth_layout)
     assert _reason(decode, other_node.encode_block_read_response(1, data, extra)) == "wrong_node"
     assert _reason(decode, good[:152] + b"\x80" + good[153:]) == "bad_extra"    # reserved flag
-    assert _reason(decode, good[:153] + b"\x05" + good[154:]) == "bad_extra"    # generation
+    # The bus generation is adopted, not checked (EthBasePort::ProcessExtraData)
+    assert decode(good[:153] + b"\x05" + good[154:]).extra.fw_bus_generation == 5
     assert _reason(decode, eth_codec.encode_block_read_response(
         1, _read_data(eth_layout, board=7), extra)) == "wrong_board"
     assert _reason(decode, eth_codec.encode_block_read_response(

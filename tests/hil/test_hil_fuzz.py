@@ -5,6 +5,8 @@ import collections
 import random
 import socket
 
+from fgds_fmu.hil import fw_packet
+
 import numpy as np
 
 from fgds_fmu.control import make_controller
@@ -311,12 +313,16 @@ def test_random_udp_packets_into_the_adapter(ref):
             settle(adapter.poll, link.counters, i + 1)
             if adapter.poll():
                 samples += 1
-                # Only a packet with both CRCs right and this board's framing gets here.
-                assert ref.crc32(packet[20:148]) == int.from_bytes(packet[148:152], "big")
+                # Only a packet with this board's framing and each CRC right -- or zero, as
+                # real firmware sends them (EthernetIO.v) -- gets here.
+                for start, end in ((0, 16), (20, 148)):
+                    stored = int.from_bytes(packet[end:end + 4], "big")
+                    assert stored in (0, ref.crc32(packet[start:end]))
                 assert adapter.control().fresh
             try:
                 while True:                          # what the adapter sent: its own requests
-                    codec.decode_request(fuzzer.recv(4096))
+                    # (the generic decoder: the adapter adopts the bus generation it sees)
+                    fw_packet.decode_request(fuzzer.recv(4096))
                     commands += 1
             except BlockingIOError:
                 pass

@@ -115,14 +115,22 @@ def _stream(frame):
 
 def _detectable(frame, bit):
     """Does the receiver see this corruption? CAN: CRC-8 over everything. UDP: the CRCs
-    leave out the control word and the 8 extra bytes (qla_ethernet.md §3), of which the
-    NO_FORWARD flag, extra flags 0-6, counters and times are not checked at all."""
+    leave out the control word and the 8 extra bytes (docs/dvrk_protocol.md): the host
+    checks none of the extra bytes (the bus generation is adopted, as InitNodes does); the
+    FPGA checks the reserved control flags but not the bus generation (Ethernet-only,
+    NOFORWARD), and a flipped NOFORWARD bit makes the request address no board (ignored,
+    see _ignored)."""
     if hasattr(frame, "arbitration_id"):
         return True
     byte, bit_in_byte = divmod(bit, 8)
     if len(frame) == 160:
-        return not (byte >= 154 or (byte == 152 and bit_in_byte != 0))
-    return not (byte == 0 and bit_in_byte == 7)          # byte 0 bit 0 = NO_FORWARD
+        return byte < 152
+    return byte != 1 and not _ignored(frame, bit)
+
+
+def _ignored(frame, bit):
+    """A request whose NOFORWARD flag (byte 0, LSB) flipped: no board takes it as its own."""
+    return not hasattr(frame, "arbitration_id") and len(frame) != 160 and bit == 7
 
 
 def expected_counts(originals, wire):
@@ -147,6 +155,9 @@ def expected_counts(originals, wire):
             original, bit = next((o, b) for o in reversed(candidates)
                                  if (b := _flipped_bit(_payload(o), _payload(frame))) is not None)
             c["corrupted"] += 1
+            if _ignored(frame, bit):
+                c["ignored"] += 1
+                continue
             if _detectable(frame, bit):
                 c["invalid"] += 1
                 continue
@@ -170,11 +181,14 @@ def _pair(transport, channel):
     if transport == "virtual":
         return CanTransport("virtual", channel), CanTransport("virtual", channel)
     import socket
+
+    from fgds_fmu.hil.fpga_udp import FpgaUdpTransport, board_address
+    address = board_address("127.0.0.1", 6)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
+        probe.bind((address, 0))
         port = probe.getsockname()[1]
-    host = UdpTransport(("127.0.0.1", port))
-    return host, UdpTransport(host.local_address, bind=("127.0.0.1", port))
+    amp = FpgaUdpTransport([6], "127.0.0.1", port=port, broadcast=False, multicast=False)
+    return UdpTransport((address, port)), amp
 
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
@@ -189,8 +203,11 @@ def test_faults_every_bad_frame_rejected_every_gap_counted(transport, virtual_ch
         origin.inner = injector
         sides[name] = (origin, wire, injector)
     trajectory = SinusoidTrajectory()
+    # On UDP the emulator fills in the response CRCs (real firmware sends zeros), so that
+    # the host sees corrupted data: the strict emulator link.
     amplifier = EmulatedAmplifier(sides["to_adapter"][0], plant="fmu", clock=clock,
-                                  q0=trajectory.sample(0.0)[0])
+                                  q0=trajectory.sample(0.0)[0],
+                                  link_options={"crc": True} if transport == "udp" else None)
     adapter = ControllerAdapter(sides["to_amplifier"][0], make_controller("fgds"), trajectory,
                                 clock=clock)
     try:
@@ -209,16 +226,26 @@ def test_faults_every_bad_frame_rejected_every_gap_counted(transport, virtual_ch
         received = receiving_base.counters.received
         want = expected_counts(origin.sent, wire.sent[:received])
         got = counters["link"]
-        # Every corrupt frame the protocol can see is rejected; every repeat or older frame
-        # is rejected; every frame skipped in a stream is counted -- exactly.
+        # Every corrupt frame the protocol can see is rejected -- exactly.
         assert got["rejected_total"] == want["invalid"], name
+        if transport == "udp" and name == "to_amplifier":
+            # The FPGA executes every valid request as the firmware does, repeats and late
+            # ones included (labels are echoed, never ranked); unaddressed ones are ignored.
+            assert (got["duplicate"], got["stale"], got["lost"]) == (0, 0, 0)
+            assert got["accepted"] == want["new"] + want["duplicate"] + want["stale"]
+            assert amplifier.link.ignored["not_addressed"] == want["ignored"]
+            continue
+        # Every repeat or older frame is rejected; every frame skipped in a stream is
+        # counted -- exactly.
         assert (got["duplicate"], got["stale"]) == (want["duplicate"], want["stale"]), name
         assert (got["lost"], got["gaps"]) == (want["lost"], want["gaps"]), name
         assert got["accepted"] + got.get("unexpected_label", 0) == want["new"], name
         # ... and against the injector's own counts: what it corrupted arrived corrupted
         # (a corrupt frame may also be duplicated; a few are held at the end of the run).
         assert faults.corrupted - 2 <= want["corrupted"] <= faults.corrupted + faults.duplicated
-        assert got["duplicate"] <= faults.duplicated
+        # On UDP the FPGA answers a repeated request again: those answers repeat too.
+        repeated = sides["to_amplifier"][2].send_faults.duplicated if transport == "udp" else 0
+        assert got["duplicate"] <= faults.duplicated + repeated
         assert got["lost"] >= faults.dropped - 4
         if transport == "virtual":
             assert want["invalid"] == want["corrupted"]          # CRC-8 sees every flip
