@@ -11,6 +11,10 @@ The conversion chain is sawRobotIO1394's (``shared/reference/dvrk_psm.md`` §3.3
 * pot:      position = (bits · bits_to_voltage.scale + bits_to_voltage.offset)
                        · voltage_to_position.scale + voltage_to_position.offset.
 
+:func:`load_io_config` also reads real sawRobotIO1394 configuration files
+(``"$version": "6"``, e.g. ``sawRobotIO1394-PSM1-28007.json``) through
+:mod:`.sawrobotio_config`; the format is told from the file's keys.
+
 Both the host adapter and the amplifier emulator use this module, so each conversion
 exists in both directions. Conversions towards the wire reject NaN/inf with ``ValueError``
 and report saturation in the returned :class:`Bits` instead of clamping silently.
@@ -276,8 +280,32 @@ class EncoderUnwrapper:
 
 
 @dataclass(frozen=True)
+class BrakeIo:
+    """A power-off brake driven by one QLA channel (sawRobotIO1394 ``brakes[]``).
+
+    Currents in A, times in s; the Classic PSM has none (its joints are not braked).
+    """
+
+    board_id: int
+    channel: int                         #: QLA channel 1..4 (= axis_id + 1)
+    current_to_bits: Linear
+    bits_to_current: Linear
+    maximum_current: float
+    release_current: float
+    release_time_s: float
+    released_current: float
+    engaged_current: float
+
+
+@dataclass(frozen=True)
 class PsmIoConfig:
-    """The whole IO configuration: one QLA board, three actuators (joints 1-3)."""
+    """The whole IO configuration: one QLA board, three actuators (joints 1-3).
+
+    A sawRobotIO1394 file also describes the actuators the project does not drive (the
+    instrument's four on a Classic PSM): they are kept in ``idle_actuators`` with their
+    board. ``notes`` lists, one line each, the values the loader had to derive or take
+    from defaults because the file does not hold them.
+    """
 
     name: str
     serial_number: str
@@ -290,11 +318,25 @@ class PsmIoConfig:
     current_safety_deadband_bits: tuple[int, int]  #: measured-current band where it is skipped
     current_safety_rail_margin_bits: int
     actuators: tuple[ActuatorIo, ...]
+    #: (board id, actuator) of the actuators on the robot's boards that are not joints 1-3;
+    #: each actuator's ``channel`` is its 1-based QLA channel on that board.
+    idle_actuators: tuple[tuple[int, ActuatorIo], ...] = ()
+    brakes: tuple[BrakeIo, ...] = ()
+    notes: tuple[str, ...] = ()
+    source_format: str = "fgds"                    #: "fgds" or "sawRobotIO1394"
 
     @property
     def watchdog_ticks(self) -> int:
         """Watchdog period in 5.208333 µs ticks (0x1680 = 5760 for 30 ms)."""
         return round(self.watchdog_period_s / WATCHDOG_TICK_S)
+
+    @property
+    def boards(self) -> tuple[int, ...]:
+        """Sorted ids of the boards used by the joints, the idle actuators and the brakes."""
+        ids = {self.board_id}
+        ids.update(board for board, _ in self.idle_actuators)
+        ids.update(brake.board_id for brake in self.brakes)
+        return tuple(sorted(ids))
 
 
 # --- loading ---------------------------------------------------------------------------
@@ -313,15 +355,28 @@ def _section(obj: Any, where: str, keys: set[str]) -> dict[str, Any]:
 
 def _number(obj: dict[str, Any], key: str, where: str) -> float:
     value = obj[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where}.{key}: expected a finite number, got {value!r}")
-    return float(value)
+    try:
+        number = float(value) if isinstance(value, (int, float)) else math.nan
+    except OverflowError:                        # an integer beyond the float range
+        number = math.inf
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise ValueError(f"{where}.{key}: expected a finite number, got {_short(value)}")
+    return number
+
+
+def _short(value: Any) -> str:
+    """repr() cut to one short line, for error messages about garbled files."""
+    try:
+        text = repr(value)
+    except ValueError:                           # an integer of more than 4300 digits
+        return f"<{type(value).__name__} too long to show>"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _integer(obj: dict[str, Any], key: str, where: str, low: int, high: int) -> int:
     value = obj[key]
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{where}.{key}: expected an integer {low}..{high}, got {value!r}")
+        raise ValueError(f"{where}.{key}: expected an integer {low}..{high}, got {_short(value)}")
     return value
 
 
@@ -329,7 +384,7 @@ def _string(obj: dict[str, Any], key: str, where: str, choices: tuple[str, ...] 
     value = obj[key]
     if not isinstance(value, str) or (choices and value not in choices):
         expected = f"one of {choices}" if choices else "a string"
-        raise ValueError(f"{where}.{key}: expected {expected}, got {value!r}")
+        raise ValueError(f"{where}.{key}: expected {expected}, got {_short(value)}")
     return value
 
 
@@ -383,8 +438,18 @@ def _actuator(obj: Any, where: str) -> ActuatorIo:
         pot_tolerance=_number(tolerance, "distance", f"{w_pot}.tolerance"),
         pot_latency_s=_number(tolerance, "latency_s", f"{w_pot}.tolerance"),
     )
-    # The redundant values must agree (§0 key table, §3.3 generator formulas): a typo in
-    # one of them would otherwise silently scale a command or a measurement.
+    _check_actuator(act, w_drive, w_enc)
+    return act
+
+
+def _check_actuator(act: ActuatorIo, w_drive: str, w_enc: str) -> None:
+    """The redundant values must agree (§0 key table, §3.3 generator formulas): a typo in
+    one of them would otherwise silently scale a command or a measurement."""
+    direction = act.direction
+    for key, value in (("gear_ratio", act.gear_ratio),
+                       ("motor_torque_constant", act.motor_torque_constant)):
+        if not value > 0.0:
+            raise ValueError(f"{w_drive}.{key} must be > 0, got {value!r}")
     if not 0.0 < act.maximum_current <= FULL_SCALE_CURRENT_A:
         raise ValueError(f"{w_drive}.maximum_current must be in (0, {FULL_SCALE_CURRENT_A}] A")
     _consistent(w_drive, "effort_to_current.scale", act.effort_to_current_scale,
@@ -400,17 +465,90 @@ def _actuator(obj: Any, where: str) -> ActuatorIo:
     for current in (-act.maximum_current, act.maximum_current):
         if not 0 <= act.current_to_bits.apply(current) <= ADC_DAC_MAX:
             raise ValueError(f"{w_drive}: {current} A maps outside the 16-bit DAC range")
-    return act
+
+
+def read_json(path: Path) -> Any:
+    """Parse a JSON file; a file that is not JSON gives a one-line ValueError naming it.
+
+    Like jsoncpp (which sawRobotIO1394 uses), ``//`` and ``/* */`` comments are accepted.
+    OSError (missing or unreadable file) is left to the caller.
+    """
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as error:
+            stripped = _strip_comments(text)
+            if stripped == text:
+                raise
+            try:
+                return json.loads(stripped)
+            except json.JSONDecodeError:
+                raise error from None
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path.name}: not UTF-8 text (byte {error.start})") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path.name}: not valid JSON: {error.msg} at line {error.lineno} "
+                         f"column {error.colno}") from None
+    except (ValueError, RecursionError) as error:    # e.g. a 5000-digit integer, deep nesting
+        raise ValueError(f"{path.name}: not valid JSON: {str(error).splitlines()[0]}") from None
+
+
+def _strip_comments(text: str) -> str:
+    """``text`` with ``//`` and ``/* */`` comments outside strings replaced by spaces."""
+    out, i, n = [], 0, len(text)
+    while i < n:
+        c = text[i]
+        if c == '"':
+            j = i + 1
+            while j < n and text[j] != '"':
+                j += 2 if text[j] == "\\" else 1
+            out.append(text[i:j + 1])
+            i = j + 1
+        elif text.startswith("//", i):
+            j = text.find("\n", i)
+            j = n if j < 0 else j
+            out.append(" " * (j - i))
+            i = j
+        elif text.startswith("/*", i):
+            j = text.find("*/", i + 2)
+            j = n if j < 0 else j + 2
+            out.append("".join(ch if ch == "\n" else " " for ch in text[i:j]))
+            i = j
+        else:
+            out.append(c)
+            i += 1
+    return "".join(out)
+
+
+def is_sawrobotio_document(doc: Any) -> bool:
+    """A sawRobotIO1394 configuration has a top-level ``"$version"`` and ``"robots"``;
+    one of the two is enough to route the file to that loader (for its error messages)."""
+    return isinstance(doc, dict) and ("$version" in doc or "robots" in doc)
 
 
 def load_io_config(path: str | Path | None = None) -> PsmIoConfig:
-    """Load and validate ``psm_io.json`` (default: ``interfaces/psm_io.json``)."""
+    """Load and validate an IO configuration (default: ``interfaces/psm_io.json``).
+
+    Two formats: the project's own (``psm_io.json``) and sawRobotIO1394 ``"$version": "6"``
+    files (:func:`.sawrobotio_config.load_sawrobotio_config`), told apart by
+    :func:`is_sawrobotio_document`. A bad file gives a one-line ValueError naming the file
+    and the key.
+    """
     path = Path(path) if path is not None else DEFAULT_IO_CONFIG
-    where = path.name
-    with path.open(encoding="utf-8") as stream:
-        top = _section(json.load(stream), where, {
-            "name", "serial_number", "hardware_version", "board_id", "current_offsets",
-            "watchdog_period_s", "current_safety_check", "actuators"})
+    doc = read_json(path)
+    if is_sawrobotio_document(doc):
+        from .sawrobotio_config import sawrobotio_config_from_document
+        return sawrobotio_config_from_document(doc, path.name)
+    return _fgds_config(doc, path.name)
+
+
+def _fgds_config(doc: Any, where: str) -> PsmIoConfig:
+    """The project's own format, ``interfaces/psm_io.json``."""
+    top = _section(doc, where, {
+        "name", "serial_number", "hardware_version", "board_id", "current_offsets",
+        "watchdog_period_s", "current_safety_check", "actuators"})
     w_safety = f"{where}.current_safety_check"
     safety = _section(top["current_safety_check"], w_safety, {
         "max_error_bits", "duration_s", "measured_deadband_bits", "rail_margin_bits"})
