@@ -54,6 +54,10 @@ FEEDBACK_TIMEOUT_S = 0.020
 VELOCITY_SOURCES = ("firmware", "software")
 
 
+class AdapterStartError(ValueError):
+    """The board did not answer, or is not the one the IO configuration describes."""
+
+
 class AdapterState(str, enum.Enum):
     ENABLING = "enabling"
     ENABLED = "enabled"
@@ -110,7 +114,8 @@ class ControllerAdapter:
                  protocol: str | None = None, velocity: str = "firmware",
                  velocity_cutoff_hz: float = 100.0, feedback_timeout: float = FEEDBACK_TIMEOUT_S,
                  tracking_tolerance: Sequence[float] = TRACKING_TOLERANCE,
-                 enable_timeout: float = 0.5, meter: RoundTripMeter | None = None) -> None:
+                 enable_timeout: float = 0.5, meter: RoundTripMeter | None = None,
+                 eth_protocol: str = "srw", strict_crc: bool = False) -> None:
         self.io = io_config if io_config is not None else load_io_config()
         if velocity not in VELOCITY_SOURCES:
             raise ValueError(f"velocity must be one of {VELOCITY_SOURCES}, got {velocity!r}")
@@ -130,7 +135,8 @@ class ControllerAdapter:
             self._link = CanHostLink(self.io.board_id, channels)
         elif protocol == "eth":
             from .eth_links import EthHostLink
-            self._link = EthHostLink(self.io.board_id, channels)
+            self._link = EthHostLink(self.io.board_id, channels, protocol=eth_protocol,
+                                     strict=strict_crc)
         else:
             raise ValueError(f"protocol must be 'can' or 'eth', got {protocol!r}")
         self.protocol = protocol
@@ -166,6 +172,88 @@ class ControllerAdapter:
         self._since: float | None = None          # start of the current enable attempt
         self._last_fresh: float | None = None
         self.counters = AdapterCounters()
+
+    # --- start-up (Ethernet) -----------------------------------------------------------
+    def discover(self, *, assign_ip: str | None = None, timeout: float = 0.020,
+                 pump: Callable[[], object] | None = None) -> dict:
+        """Find and check the board before anything is powered, as the host library does
+        at start-up (``EthUdpPort::InitNodes``, ``BasePort::ScanNodes``); returns what it
+        read. Raises :class:`AdapterStartError` (a ValueError) with the reason.
+
+        ``assign_ip``: first broadcast the IP_ADDR write of the address the host was given
+        (a freshly powered FPGA has none and answers no unicast; Rev 9 boards take that
+        address plus their ID), then wait 0.2 s as InitNodes does. Then the board is read:
+        HARDWARE_VERSION must be "QLA1", FIRMWARE_VERSION 9 or later (the Ethernet-only
+        network this adapter speaks), ETH_STATUS an FPGA V3, and STATUS must carry the IO
+        configuration's board ID; the FireWire bus generation is adopted. ``timeout`` per
+        read is the library's receive timeout (20 ms). ``pump`` is called while waiting
+        (lock-step runs: the emulated amplifier's ``poll``).
+        """
+        if self.protocol != "eth":
+            raise ValueError("discover() is for the Ethernet link")
+        from .fpga import ETH_STATUS_V3, QLA1
+        link, board = self._link, self.io.board_id
+        if assign_ip is not None:
+            self.transport.send(link.ip_assignment(assign_ip))
+            if pump is None:
+                time.sleep(0.2)
+        info: dict = {}
+        for name, address in (("hardware_version", 4), ("firmware_version", 7),
+                              ("eth_status", 12), ("status", 0)):
+            # Up to three tries: a read lost on a faulty link is asked again (the library
+            # asks once, then skips the node).
+            for _ in range(3):
+                tl, packet = link.quadlet_read(address)
+                self.transport.send(packet)
+                answer = self._await_quadlet(tl, timeout, pump)
+                if answer is not None:
+                    break
+            if answer is None:
+                raise AdapterStartError(
+                    f"board {board}: no answer to the {name.replace('_', ' ')} read within "
+                    f"{timeout * 1e3:.0f} ms (firmware Rev 9 boards answer at the host "
+                    f"address + board ID; a new FPGA needs --assign-ip)")
+            info[name] = answer.value
+            link.bus_generation = answer.bus_generation
+        hardware = info["hardware_version"]
+        if hardware != QLA1:
+            raise AdapterStartError(f"board {board}: hardware {hardware:#010x} is not a QLA1")
+        if info["firmware_version"] < 9:
+            raise AdapterStartError(
+                f"board {board}: firmware Rev {info['firmware_version']}; the adapter speaks "
+                f"the Ethernet-only network of Rev 9 (for a Rev 8 FireWire bridge use the "
+                f"dVRK host library)")
+        if info["eth_status"] >> 30 != ETH_STATUS_V3 >> 30:
+            raise AdapterStartError(f"board {board}: ETH_STATUS {info['eth_status']:#010x} "
+                                    f"is not an FPGA V3's")
+        found = (info["status"] >> 24) & 0xF
+        if found != board:
+            raise AdapterStartError(f"the board at this address has ID {found}, the IO "
+                                    f"configuration expects {board}")
+        info.update(board=board, bus_generation=link.bus_generation,
+                    protocol=link.protocol)
+        self.discovered = info
+        return info
+
+    def _await_quadlet(self, tl: int, timeout: float, pump):
+        """The answer to the quadlet read ``tl``: within ``timeout`` s of wall time, or --
+        lock-step, where no time passes -- within 20 rounds of ``pump`` (each waiting 1 ms
+        for the datagram to cross loopback)."""
+        deadline = time.monotonic() + timeout
+        for _ in range(20 if pump is not None else 1 << 30):
+            if pump is not None:
+                pump()
+                frame = self.transport.recv(0.001)
+            else:
+                remaining = deadline - time.monotonic()
+                frame = self.transport.recv(remaining) if remaining > 0 else None
+                if frame is None:
+                    return None
+            if frame is not None:
+                answer = self._link.quadlet_answer(frame, tl)
+                if answer is not None:
+                    return answer
+        return None
 
     # --- driving ------------------------------------------------------------------------
     def open_cycle(self) -> None:

@@ -81,6 +81,12 @@ def add_commands(subparsers) -> None:
     a.add_argument("--no-broadcast", action="store_true",
                    help="udp: do not listen on the subnet broadcast and multicast addresses "
                         "(the project's adapter does not need them; a real host does)")
+    a.add_argument("--rt-priority", type=int, metavar="N",
+                   help="run under SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE): a "
+                        "real FPGA answers in microseconds, a Python emulator on a busy "
+                        "machine can be descheduled for longer than the host's 20 ms timeout")
+    a.add_argument("--capture", help="udp: write every datagram received and sent to this "
+                                     "JSON-lines file (refuses to overwrite one)")
     a.add_argument("--io-config", help="IO configuration: the project's psm_io.json format or a "
                                        "sawRobotIO1394 JSON file (default: the shipped PSM1)")
     a.add_argument("--plant", choices=PLANT_KINDS, default="python")
@@ -164,6 +170,8 @@ def cmd_amp(args) -> int:
 
     from .io_config import load_io_config
 
+    if args.rt_priority is not None:
+        set_realtime_priority(args.rt_priority)
     io = load_io_config(args.io_config) if args.io_config else default_box_config()
     options = {"io_config": io, "link_options": {"firmware_version": args.firmware}}
     if args.hold:
@@ -172,7 +180,7 @@ def cmd_amp(args) -> int:
         del options["link_options"]
     amplifier = open_amplifier(args.transport, channel=args.channel, ip=args.ip,
                                port=args.port, plant=args.plant, amplifier_options=options,
-                               broadcast=not args.no_broadcast)
+                               broadcast=not args.no_broadcast, capture=args.capture)
     transport = amplifier.transport
     if amplifier.protocol == "eth":
         where = ", ".join(f"{'board ' + str(k) if isinstance(k, int) else k} {a[0]}:{a[1]}"
@@ -206,6 +214,20 @@ def cmd_amp(args) -> int:
     else:
         print("  amplifier: " + _counters_line(counters))
     return 0
+
+
+def set_realtime_priority(priority: int) -> None:
+    """SCHED_FIFO at ``priority`` for this process; ValueError with the reason if refused."""
+    import os
+
+    if not 1 <= priority <= 99:
+        raise ValueError(f"--rt-priority must be 1..99, got {priority}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        raise ValueError(f"--rt-priority {priority}: SCHED_FIFO refused "
+                         f"({getattr(exc, 'strerror', None) or exc}); run as root or grant "
+                         f"CAP_SYS_NICE") from None
 
 
 def default_box_config():

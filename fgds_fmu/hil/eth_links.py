@@ -11,7 +11,10 @@ once into (shift, mask) pairs so that packing a response costs shifts and ORs on
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from . import fw_packet as fw
+from .fw_packet import ToAll
 from .eth_codec import (
     PacketError,
     BlockReadRequest,
@@ -195,26 +198,48 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
                         tuple(period), tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
 
 
+#: The host library's three protocols (BasePort::ParseProtocol short names): sequential
+#: read and write, sequential read with broadcast write, broadcast query-read-write.
+PROTOCOLS = ("srw", "srbw", "bqrw")
+HUB_QUERY_ADDRESS = 0x1800
+_HUB_BLOCK_QUADLETS = 33            # header quadlet + the 32 real-time quadlets
+
+
+class QuadletAnswer(NamedTuple):
+    board: int
+    address: int
+    value: int
+    bus_generation: int
+
+
 class EthHostLink:
     """Host side, as the dVRK host library talks to a board (``EthBasePort.cpp``).
 
     One 6-bit transaction label counter for every request (``fw_tl``), the NOFORWARD flag
-    on an Ethernet-only network (firmware Rev 9; ``bridge=True`` for a Rev 8 hub), the
-    board addressed by its ID. A response counts if it is a block response from this
-    board to the outstanding read, with its label and length -- what the library checks
-    (``CheckFirewirePacket``); CRCs are checked when non-zero (real firmware sends zeros)
-    and always with ``strict=True``. ``bus_generation`` is adopted from the responses, as
-    ``InitNodes`` does.
+    (an Ethernet-only network, firmware Rev 9), the board addressed by its ID. A response
+    counts if it is a block response from this board to the outstanding read, with its
+    label and length -- what the library checks (``CheckFirewirePacket``); CRCs are
+    checked when non-zero (real firmware sends zeros) and always with ``strict=True``. The
+    bus generation is adopted from the responses, as ``InitNodes`` does.
+
+    ``protocol`` (:data:`PROTOCOLS`): "srw" reads and writes the board; "srbw" reads it and
+    writes node 0x3F (``WriteAllBoardsBroadcast``: every board's block back to back, here
+    this board's); "bqrw" also reads by broadcast query -- a quadlet write of ``seq << 16 |
+    board mask`` to node 0x3F at 0x1800, answered by the hub board with every board's
+    block (``ReadAllBoardsBroadcast``). Duplicate, late and lost responses are counted
+    against the reads alone, so labels taken by writes are no gap.
     """
 
     def __init__(self, board_id: int, channels: tuple[int, ...],
-                 layout: EthLayout | None = None, *, bridge: bool = False,
-                 strict: bool = False, node: int | None = None) -> None:
+                 layout: EthLayout | None = None, *, strict: bool = False,
+                 protocol: str = "srw") -> None:
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
         self.codec = QlaEthCodec(board_id, layout=layout)
         self.channels = tuple(channels)
         self.board_id = board_id
-        self.node = board_id if node is None else node
-        self.no_forward = not bridge
+        self.node = board_id
+        self.protocol = protocol
         self.strict = strict
         self.bus_generation = 0
         lay = self.codec.layout
@@ -222,9 +247,12 @@ class EthHostLink:
         self._watchdog_address = next(a for a, (name, _, _) in lay.quadlet_writes.items()
                                       if name == "WATCHDOG")
         self._tl = SequenceCounter(lay.tl_bits)
+        self._read_index = SequenceCounter(lay.tl_bits)
+        self._read_of_label: dict[int, int] = {}  # label -> index of the read that used it
         self._tracker = SequenceTracker(lay.tl_bits)
         self._counters = LinkCounters()
         self._pending: int | None = None     # label of the outstanding read request
+        self._sequence = 0                   # broadcast query sequence (16 bits)
         self._sample: Reading | None = None
         self._clock = 0.0
         #: valid, new responses to an earlier request than the outstanding one (too late)
@@ -235,13 +263,24 @@ class EthHostLink:
         sum_sequence_counters([self._tracker], self._counters)
         return self._counters
 
-    def open_cycle(self) -> list[bytes]:
-        """The block read request of this cycle; an unanswered earlier one is abandoned."""
+    def _label(self) -> int:
         tl = self._tl.next()
+        self._read_of_label.pop(tl, None)     # a label reused by a write is no read's
+        return tl
+
+    def open_cycle(self) -> list[bytes]:
+        """The read request of this cycle; an unanswered earlier one is abandoned."""
+        tl = self._label()
         self._pending = tl
+        self._read_of_label[tl] = self._read_index.next()
+        if self.protocol == "bqrw":
+            self._sequence = (self._sequence + 1) & 0xFFFF
+            return [ToAll(fw.encode_quadlet_write(
+                fw.BROADCAST_NODE, tl, HUB_QUERY_ADDRESS,
+                self._sequence << 16 | 1 << self.board_id, no_forward=True,
+                bus_generation=self.bus_generation))]
         return [fw.encode_block_read(self.node, tl, 0, 4 * self.codec.layout.read_quadlets,
-                                     no_forward=self.no_forward,
-                                     bus_generation=self.bus_generation)]
+                                     no_forward=True, bus_generation=self.bus_generation)]
 
     def accept(self, packet: bytes) -> bool:
         """Decode one response; True if it answers the outstanding request."""
@@ -250,13 +289,17 @@ class EthHostLink:
         if response is None:
             return False
         tl, block, generation = response
-        if self._tracker.classify(tl) is not SeqClass.NEW:
+        index = self._read_of_label.get(tl)
+        if index is None:
+            self.unexpected_label += 1        # answers nothing this host read
+            return False
+        if self._tracker.classify(index) is not SeqClass.NEW:
             return False
         if tl != self._pending:
             self.unexpected_label += 1
             return False
         try:
-            data = self.codec.unpack_realtime_read(block)
+            data = self.codec.unpack_realtime_read(self._own_block(block))
         except PacketError as exc:
             counters.rejected[exc.reason] += 1
             return False
@@ -266,17 +309,57 @@ class EthHostLink:
         self._sample = self._reading(data)
         return True
 
+    def _own_block(self, block: bytes) -> bytes:
+        """The real-time block of this board: the whole response, or (bqrw) its block in
+        the hub data, whose header must carry this query's sequence."""
+        if self.protocol != "bqrw":
+            return block
+        step = 4 * _HUB_BLOCK_QUADLETS
+        for offset in range(0, len(block) - step + 1, step):
+            header = int.from_bytes(block[offset:offset + 4], "big")
+            status = int.from_bytes(block[offset + 8:offset + 12], "big")
+            if (status >> 24) & 0xF != self.board_id:
+                continue
+            if header >> 24 != _HUB_BLOCK_QUADLETS:
+                raise PacketError("bad_field", f"hub block of {header >> 24} quadlets")
+            if (header >> 16) & 0xFF != self._sequence & 0xFF or header & 0x8000:
+                raise PacketError("bad_field", f"hub block of sequence {(header >> 16) & 0xFF}, "
+                                               f"expected {self._sequence & 0xFF}")
+            return block[offset + 4:offset + step]
+        raise PacketError("wrong_board", f"no block of board {self.board_id} in the hub data")
+
     def _decode(self, packet: bytes):
         r = fw.decode_response(packet, strict=self.strict)
         if r.tcode != fw.BRESPONSE:
             raise PacketError("unknown_tcode", f"tcode {r.tcode} where a block response "
                                                f"was expected")
-        if r.src_node != self.node:
+        if r.src_node != self.node and self.protocol != "bqrw":
             raise PacketError("wrong_node", f"response from node {r.src_node}, expected "
                                             f"{self.node}")
         if r.rcode:
             raise PacketError("bad_rcode", f"response code {r.rcode}")
         return r.tl, r.block, r.bus_generation
+
+    # --- start-up (BasePort::ScanNodes, EthUdpPort::InitNodes) ---------------------------
+    def ip_assignment(self, server_ip: str) -> bytes:
+        """The IP_ADDR write InitNodes broadcasts: ``server_ip`` as the host's s_addr
+        (last byte in bits 31:24); a Rev 9 board adds its ID to the last byte."""
+        s_addr = int.from_bytes(bytes(int(p) for p in server_ip.split(".")), "little")
+        return ToAll(fw.encode_quadlet_write(fw.BROADCAST_NODE, self._label(), 11, s_addr,
+                                             no_forward=True))
+
+    def quadlet_read(self, address: int) -> tuple[int, bytes]:
+        """(label, packet) of a quadlet read of this board."""
+        tl = self._label()
+        return tl, fw.encode_quadlet_read(self.node, tl, address, no_forward=True,
+                                          bus_generation=self.bus_generation)
+
+    def quadlet_answer(self, packet: bytes, tl: int) -> QuadletAnswer | None:
+        """The quadlet response to the read with label ``tl``, or None (counted)."""
+        r = self._counters.admit(lambda p: fw.decode_response(p, strict=self.strict), packet)
+        if r is None or r.tcode != fw.QRESPONSE or r.tl != tl or r.src_node != self.node:
+            return None
+        return QuadletAnswer(r.src_node, 0, r.data, r.bus_generation)
 
     def take_sample(self) -> Reading | None:
         sample, self._sample = self._sample, None
@@ -323,12 +406,12 @@ class EthHostLink:
                        axes: list[AxisRequest]) -> list[bytes]:
         """A watchdog quadlet write (if ``board`` sets it), then the real-time block write."""
         r = self._r
-        packets = []
-        gen, nf = self.bus_generation, self.no_forward
+        packets: list[bytes] = []
+        gen = self.bus_generation
         if board is not None and board.watchdog_ticks is not None:
             packets.append(fw.encode_quadlet_write(
-                self.node, self._tl.next(), self._watchdog_address,
-                _put(board.watchdog_ticks, r.WATCHDOG.PERIOD), no_forward=nf,
+                self.node, self._label(), self._watchdog_address,
+                _put(board.watchdog_ticks, r.WATCHDOG.PERIOD), no_forward=True,
                 bus_generation=gen))
         words = [0] * len(CHANNELS)
         d = r.DAC_COMMAND
@@ -345,7 +428,12 @@ class EthHostLink:
             control |= _put(1, b.PWR_ENABLE_MASK) | _put(board.power, b.PWR_ENABLE)
         if board is not None and board.relay is not None:
             control |= _put(1, b.SAFETY_RELAY_MASK) | _put(board.relay, b.SAFETY_RELAY)
-        packets.append(fw.encode_block_write(self.node, self._tl.next(), 0,
-                                             self.codec.pack_write_block(words, control),
-                                             no_forward=nf, bus_generation=gen))
+        block = self.codec.pack_write_block(words, control)
+        if self.protocol == "srw":
+            packets.append(fw.encode_block_write(self.node, self._label(), 0, block,
+                                                 no_forward=True, bus_generation=gen))
+        else:
+            packets.append(ToAll(fw.encode_block_write(fw.BROADCAST_NODE, self._label(), 0,
+                                                       block, no_forward=True,
+                                                       bus_generation=gen)))
         return packets

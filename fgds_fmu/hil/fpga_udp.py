@@ -28,10 +28,10 @@ import socket
 import struct
 from typing import Iterable
 
+from .fw_packet import MULTICAST_GROUP
 from .transport import Transport, _deadline, _remaining
 
 FPGA_PORT = 1394
-MULTICAST_GROUP = "224.0.0.100"   #: UDP_MULTICAST_FPGA_DEFAULT (firmware Constants.v)
 _MAX_DATAGRAM = 65535
 
 

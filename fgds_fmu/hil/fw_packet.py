@@ -52,6 +52,14 @@ _HEADER4 = struct.Struct(">IIII")
 _EXTRA = struct.Struct(">BBBBHH")
 
 
+class ToAll(bytes):
+    """A request for node 0x3F (every board): a UDP transport sends it to the dVRK's
+    multicast group instead of its peer (``EthUdpPort::PacketSend``, DEST_MULTICAST)."""
+
+
+MULTICAST_GROUP = "224.0.0.100"   #: UDP_MULTICAST_FPGA_DEFAULT (firmware Constants.v)
+
+
 class FwRequest(NamedTuple):
     """One decoded host request."""
 

@@ -184,8 +184,11 @@ def _settle(poll: Callable[[float], object], sender, receiver) -> bool:
 
 def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, duration: float,
                  period: float, clock: SimClock,
-                 hook: Callable[[int, float], None] | None = None) -> HilRun:
-    """Run ``duration`` s of simulated time; both sides must use ``clock``.
+                 hook: Callable[[int, float], None] | None = None,
+                 discover: bool = False) -> HilRun:
+    """Run ``duration`` s of simulated time; both sides must use ``clock``. ``discover``:
+    on Ethernet the adapter first finds and checks its board (:meth:`ControllerAdapter.
+    discover`), as a host does at start-up.
 
     ``hook(k, t_k)`` is called at the start of every period (tests use it to act at a
     given time, e.g. :meth:`ControllerAdapter.re_enable`).
@@ -196,6 +199,8 @@ def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
     settle_failures = 0
     clock.t = 0.0
     amplifier.start()
+    if discover and adapter.protocol == "eth":
+        adapter.discover(pump=amplifier.poll)
     for k in range(n):
         t = k * period
         clock.t = t
@@ -266,8 +271,9 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
 
 def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, duration: float,
                  period: float, clock: WallClock, amp_meter: RoundTripMeter | None = None,
-                 adapter_meter: RoundTripMeter | None = None) -> HilRun:
-    """Both sides for ``duration`` s of wall-clock time, the amplifier in a second thread.
+                 adapter_meter: RoundTripMeter | None = None, discover: bool = False) -> HilRun:
+    """Both sides for ``duration`` s of wall-clock time, the amplifier in a second thread;
+    ``discover`` as for :func:`run_lockstep`.
 
     ``clock`` is the one both sides were built with; it restarts here. Pass the meters the
     sides were built with (the CAN amplifier's, or the UDP adapter's) to get the latency.
@@ -304,6 +310,8 @@ def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
     thread = threading.Thread(target=amp_main, name="hil-amplifier", daemon=True)
     thread.start()
     try:
+        if discover and adapter.protocol == "eth":
+            adapter.discover()
         stats = drive_adapter(adapter, period, duration, record)
     finally:
         stop.set()

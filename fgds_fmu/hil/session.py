@@ -101,18 +101,21 @@ class HilSession:
     amp_meter: RoundTripMeter | None = None
     adapter_meter: RoundTripMeter | None = None
     _closables: list = field(default_factory=list)
+    #: on Ethernet, the adapter finds and checks its board first (as a real host does)
+    discover: bool = False
 
     def run(self, duration: float, hook=None) -> HilRun:
         """Run ``duration`` s (lock-step: simulated; real time: wall clock); once per
         session, since the amplifier powers on only once."""
         if self.mode == "lockstep":
             run = run_lockstep(self.amplifier, self.adapter, duration, self.period,
-                               self.clock, hook)
+                               self.clock, hook, discover=self.discover)
         else:
             if hook is not None:
                 raise ValueError("hooks exist in lock-step mode only")
             run = run_realtime(self.amplifier, self.adapter, duration, self.period,
-                               self.clock, self.amp_meter, self.adapter_meter)
+                               self.clock, self.amp_meter, self.adapter_meter,
+                               discover=self.discover)
         run.faults = {name: vars(inj.send_faults).copy() for name, inj in self.injectors.items()}
         return run
 
@@ -197,7 +200,7 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
             item.close()
         raise
     return HilSession(amplifier, adapter, mode, period, clock, injectors, amp_meter,
-                      adapter_meter, closables)
+                      adapter_meter, closables, discover=transport == "udp")
 
 
 def _transport_pair(transport: str, channel, io: PsmIoConfig) -> tuple[Transport, Transport]:
@@ -249,7 +252,7 @@ def fpga_transport(io: PsmIoConfig, ip: str | None, link_options: dict, *,
 def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
                    port: int | None = None, plant: str = "python",
                    amplifier_options: dict | None = None,
-                   broadcast: bool = True) -> EmulatedAmplifier:
+                   broadcast: bool = True, capture: str | None = None) -> EmulatedAmplifier:
     """A stand-alone emulated amplifier on a wall clock; the caller closes its transport.
 
     The arm starts at rest where the default trajectory starts, which is where a
@@ -262,7 +265,16 @@ def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
         link = fpga_transport(options.get("io_config") or load_io_config(), ip,
                               dict(options.get("link_options") or {}), port=port,
                               broadcast=broadcast)
+        if capture is not None:
+            from .packet_capture import PacketCapture
+            try:
+                link = PacketCapture(link, capture)
+            except ValueError:
+                link.close()
+                raise
     else:
+        if capture is not None:
+            raise ValueError("--capture records UDP datagrams; it needs --transport udp")
         link = can_transport(transport, channel)
     try:
         amplifier = EmulatedAmplifier(link, plant=plant, **options)

@@ -18,6 +18,7 @@ from typing import Any, Generic, TypeVar
 import can
 
 from .can_codec import DLC, MAX_STANDARD_ID, CanFrame
+from .fw_packet import MULTICAST_GROUP, ToAll
 
 F = TypeVar("F")
 
@@ -155,14 +156,38 @@ class UdpTransport(Transport[bytes]):
     def local_address(self) -> tuple[str, int]:
         return self._sock.getsockname()[:2]
 
+    def send_to(self, frame: bytes, address: tuple[str, int]) -> None:
+        """Send to another address than the peer -- the dVRK's subnet broadcast or its
+        multicast group (node 0x3F, IP assignment); replies are still taken from the peer
+        only. Multicast leaves by the interface of the bound address with TTL 1 (the group
+        224.0.0.100 is link-local), broadcast needs SO_BROADCAST: both set on first use."""
+        self._check_open()
+        host = address[0]
+        first = int(host.split(".")[0]) if host[:1].isdigit() else 0
+        if 224 <= first <= 239 and not getattr(self, "_multicast_ready", False):
+            self._sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF,
+                                  socket.inet_aton(self.local_address[0]))
+            self._sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+            self._sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+            self._multicast_ready = True
+        elif not 224 <= first <= 239 and not getattr(self, "_broadcast_ready", False):
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
+            self._broadcast_ready = True
+        self._sock.sendto(frame, address)
+        self.counters.sent += 1
+
     @property
     def peer(self) -> tuple[str, int]:
         return self._peer
 
     def send(self, frame: bytes) -> None:
+        """To the peer; a :class:`~.fw_packet.ToAll` request to the multicast group."""
         self._check_open()
         if not isinstance(frame, (bytes, bytearray)):
             raise ValueError(f"UDP payload must be bytes, got {type(frame).__name__}")
+        if type(frame) is ToAll:
+            self.send_to(frame, (MULTICAST_GROUP, self._peer[1]))
+            return
         self._sock.sendto(frame, self._peer)
         self.counters.sent += 1
 

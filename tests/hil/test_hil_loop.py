@@ -133,18 +133,26 @@ def _ignored(frame, bit):
     return not hasattr(frame, "arbitration_id") and len(frame) != 160 and bit == 7
 
 
-def expected_counts(originals, wire):
+def _read_labels(requests):
+    """Label of each block read the host sent, in order (UDP; one label counter serves
+    every request, so reads are numbered by their own count)."""
+    return [frame[4] >> 2 for frame in requests
+            if not hasattr(frame, "arbitration_id") and (frame[5] >> 4) == 5]
+
+
+def expected_counts(originals, wire, reads=None):
     """What a receiver must report for the frames ``wire`` delivered, given the frames
-    ``originals`` submitted: the sequence rules applied to the true send order."""
-    index, per_stream, label = {}, collections.Counter(), None
+    ``originals`` submitted: the sequence rules applied to the true send order. A UDP
+    response is numbered by the read it answers (``reads``: the labels of the host's
+    reads in order; the one with its label nearest the previous answer's)."""
+    index, per_stream, last_read = {}, collections.Counter(), 0
     for frame in originals:
         key = _stream(frame)
         if key == "response":
-            # A response carries the label of the request it answers: its sequence number
-            # is that label (unwrapped), which skips where requests were lost.
             tl = frame[2] >> 2
-            per_stream[key] = tl if label is None else per_stream[key] + (tl - label) % 64
-            label = tl
+            last_read = min((i for i, label in enumerate(reads) if label == tl),
+                            key=lambda i: abs(i - last_read))
+            per_stream[key] = last_read
         index[id(frame)] = (key, per_stream[key])
         if key != "response":
             per_stream[key] += 1
@@ -224,7 +232,8 @@ def test_faults_every_bad_frame_rejected_every_gap_counted(transport, virtual_ch
         # Both links deliver in order: the receiver got the first `received` wire frames
         # (the last burst of the run is still in flight).
         received = receiving_base.counters.received
-        want = expected_counts(origin.sent, wire.sent[:received])
+        want = expected_counts(origin.sent, wire.sent[:received],
+                               _read_labels(sides["to_amplifier"][0].sent))
         got = counters["link"]
         # Every corrupt frame the protocol can see is rejected -- exactly.
         assert got["rejected_total"] == want["invalid"], name
