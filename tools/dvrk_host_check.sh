@@ -56,6 +56,7 @@ ip link set lo up
 ip link set lo multicast on
 ip route add 224.0.0.0/4 dev lo
 fgds=$1 bin=$2 check=$3 capture_dir=$4 work=$5 cycles=$6
+cd "$work"      # dvrktest writes its results to the current folder
 status=0
 run_tool() {   # name, seconds of emulator, command...
     local name=$1 seconds=$2; shift 2
