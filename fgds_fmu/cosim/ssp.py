@@ -4,6 +4,18 @@ The files stay within what fmpy's ``simulate_ssp``, libcosim and ECOS all accept
 (fmi_tooling.md §6, §7): element-to-element connections only (no system-level
 connectors), every declared component input connected, parameters as inline
 ``ssd:ParameterValues`` in each component's ``ParameterBindings``.
+
+SSP 1.0 has no field for the communication step. The system carries OMSimulator's
+annotation for it, as OMSimulator itself exports it (its testsuite's exported SSDs): the
+last child of ``ssd:System``,
+
+    <ssd:Annotations><ssc:Annotation type="org.openmodelica"><oms:Annotations>
+      <oms:SimulationInformation><oms:FixedStepMaster description="oms-ma" stepSize="..."/>
+    </oms:SimulationInformation></oms:Annotations></ssc:Annotation></ssd:Annotations>
+
+with ``xmlns:oms`` OMSimulator's schema URI. SSP 1.0 lets annotations hold any XML
+(``processContents="lax"``); fmpy validates the file against the SSD schema, libcosim and
+ECOS read only their own annotation types. :func:`read_ssp` reads the step back.
 """
 from __future__ import annotations
 
@@ -22,7 +34,11 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd",
 }
+#: OMSimulator's annotation type and its fixed-step master (``stepSize`` in s).
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+OMS_FIXED_STEP_MASTER = "oms-ma"
 
 
 @dataclass
@@ -47,7 +63,7 @@ def system_description(name: str, components: list[SspComponent], connections, s
     ((start element, start connector, end element, end connector) tuples)."""
     used = {(c[0], c[1]) for c in connections} | {(c[2], c[3]) for c in connections}
     root = Element("ssd:SystemStructureDescription", {
-        "xmlns:ssd": NS["ssd"], "xmlns:ssc": NS["ssc"], "xmlns:ssv": NS["ssv"],
+        "xmlns:ssd": NS["ssd"], "xmlns:ssc": NS["ssc"], "xmlns:ssv": NS["ssv"], "xmlns:oms": NS["oms"],
         "version": "1.0", "name": name, "generationTool": "fgds-fmu"})
     system = SubElement(root, "ssd:System", {"name": name})
     elements = SubElement(system, "ssd:Elements")
@@ -55,9 +71,10 @@ def system_description(name: str, components: list[SspComponent], connections, s
         md = read_model_description(str(comp.fmu), validate=False)
         el = SubElement(elements, "ssd:Component", {
             "name": comp.name, "source": f"resources/{comp.fmu.name}", "type": "application/x-fmu-sharedlibrary"})
-        conns = SubElement(el, "ssd:Connectors")
-        for v in md.modelVariables:
-            if v.causality in ("input", "output") and (comp.name, v.name) in used:
+        wired = [v for v in md.modelVariables if v.causality in ("input", "output") and (comp.name, v.name) in used]
+        if wired:  # the schema wants no empty Connectors
+            conns = SubElement(el, "ssd:Connectors")
+            for v in wired:
                 c = SubElement(conns, "ssd:Connector", {"name": v.name, "kind": v.causality})
                 SubElement(c, f"ssc:{v.type}")
         if comp.parameters:
@@ -67,10 +84,14 @@ def system_description(name: str, components: list[SspComponent], connections, s
             params = SubElement(pset, "ssv:Parameters")
             for pname, value in comp.parameters.items():
                 _ssv_value(SubElement(params, "ssv:Parameter", {"name": pname}), value)
-    wires = SubElement(system, "ssd:Connections")
+    wires = SubElement(system, "ssd:Connections") if connections else None
     for se, sc, ee, ec in connections:
         SubElement(wires, "ssd:Connection", {"startElement": se, "startConnector": sc,
                                              "endElement": ee, "endConnector": ec})
+    # The machine-readable step (module docstring): TSystem's Annotations come last.
+    note = SubElement(SubElement(system, "ssd:Annotations"), "ssc:Annotation", {"type": OMS_ANNOTATION_TYPE})
+    info = SubElement(SubElement(note, "oms:Annotations"), "oms:SimulationInformation")
+    SubElement(info, "oms:FixedStepMaster", {"description": OMS_FIXED_STEP_MASTER, "stepSize": repr(float(step))})
     SubElement(root, "ssd:DefaultExperiment", {"startTime": "0.0", "stopTime": repr(float(stop_time))})
     # A vendor-neutral hint of the intended communication step (SSP 1.0 has no field for it).
     system.set("description", f"communication step {step!r} s")
@@ -98,6 +119,7 @@ class SspSystem:
     connections: list[tuple[str, str, str, str]]
     stop_time: float | None
     workdir: Path
+    step: float | None = None  # s, OMSimulator's FixedStepMaster stepSize, if the SSD has one
 
     def close(self) -> None:
         shutil.rmtree(self.workdir, ignore_errors=True)
@@ -126,8 +148,24 @@ def read_ssp(path) -> SspSystem:
                     params[p.name] = _parse_value(p.type, p.value)
         comps.append(SspComponent(el.name, workdir / el.source, params))
     conns = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections]
-    stop = getattr(getattr(ssd, "defaultExperiment", None), "stopTime", None)
-    return SspSystem(ssd.system.name, comps, conns, float(stop) if stop is not None else None, workdir)
+    stop, step = _experiment(workdir / "SystemStructure.ssd")
+    return SspSystem(ssd.system.name, comps, conns, stop, workdir, step)
+
+
+def _experiment(ssd_path: Path) -> tuple[float | None, float | None]:
+    """The DefaultExperiment's stopTime (fmpy's reader leaves it out) and the stepSize of
+    OMSimulator's FixedStepMaster annotation on the top system (s; None when absent)."""
+    from xml.etree.ElementTree import parse
+
+    root = parse(ssd_path).getroot()
+    experiment = root.find("ssd:DefaultExperiment", NS)
+    stop = experiment.get("stopTime") if experiment is not None else None
+    step = None
+    for note in root.findall("ssd:System/ssd:Annotations/ssc:Annotation", NS):
+        master = note.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", NS)
+        if note.get("type") == OMS_ANNOTATION_TYPE and master is not None and master.get("stepSize") is not None:
+            step = float(master.get("stepSize"))
+    return (float(stop) if stop is not None else None), step
 
 
 def _parse_value(kind: str, text: str):

@@ -28,10 +28,12 @@ from pathlib import Path
 from pythonfmu.builder import FmuBuilder
 
 from .build import write_deterministic_zip
+from .metadata import icon_png
 
 PACKAGE = Path(__file__).resolve().parents[1]  # .../fgds_fmu
 #: What the controller FMU needs from the package (files or folders, relative to it).
-BUNDLED = ("__init__.py", "control", "model", "fmu/__init__.py", "fmu/controller_slave.py", "fmu/units.py")
+BUNDLED = ("__init__.py", "control", "model", "fmu/__init__.py", "fmu/controller_slave.py", "fmu/sampling.py",
+            "fmu/units.py")
 MODEL_NAMES = {"fgds": "FGDSController", "ctm": "CTMController", "pid": "PIDController"}
 
 
@@ -48,23 +50,23 @@ def _stage_package(dest: Path) -> Path:
     return root
 
 
-def _documentation(dest: Path, law: str) -> Path:
-    from .controller_slave import DESCRIPTIONS, INPUTS, OUTPUTS, OUTPUTS_OF
+def _documentation(model_description: bytes, law: str) -> bytes:
+    """documentation/index.html: the description (with the sampling semantics) and every
+    variable of the built model description, parameters included."""
+    import xml.etree.ElementTree as ET
 
-    doc = dest / "documentation"
-    doc.mkdir()
-    rows = "".join(f"<tr><td>{n}[1..3]</td><td>input</td><td>{', '.join(u)}</td><td>{t}</td></tr>"
-                   for n, (u, t) in INPUTS.items())
-    rows += "".join(f"<tr><td>{n}[1..3]</td><td>output</td><td>{', '.join(OUTPUTS[n][0])}</td>"
-                    f"<td>{OUTPUTS[n][1]}</td></tr>" for n in OUTPUTS_OF[law])
-    (doc / "index.html").write_text(
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{MODEL_NAMES[law]}</title></head><body>"
-        f"<h1>{MODEL_NAMES[law]}</h1><p>{DESCRIPTIONS[law]}</p>"
+    from .metadata import documentation_html
+
+    root = ET.fromstring(model_description)
+    rows = []
+    for sv in root.find("ModelVariables"):
+        real = sv.find("Real")
+        rows.append((sv.get("name"), sv.get("causality", "local"), sv.get("variability", "continuous"),
+                     real.get("unit", ""), real.get("start", ""), sv.get("description", "")))
+    return documentation_html(
+        MODEL_NAMES[law], root.get("description"), rows,
         "<p>Needs a Python host (fmpy, ECOS, libcosimpy) with numpy and pin (pinocchio) installed; "
-        "non-Python hosts: see the fgds-fmu README, section 'Loading the FMUs'.</p>"
-        f"<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>meaning</th></tr>{rows}</table>"
-        "<p>Parameters: see modelDescription.xml (all fixed, with units and start values).</p></body></html>\n")
-    return doc
+        "non-Python hosts: see the fgds-fmu README, section 'Loading the FMUs'.</p>\n")
 
 
 def build_controller_fmu(law: str, out_dir) -> Path:
@@ -87,11 +89,13 @@ def build_controller_fmu(law: str, out_dir) -> Path:
             "    def __init__(self, **kwargs):\n        super().__init__(**kwargs)\n")
         package = _stage_package(tmp / "pkg")
         raw = FmuBuilder.build_FMU(
-            script, dest=tmp / "out", project_files=[package], documentation_folder=_documentation(tmp, law),
-            needsExecutionTool=True, canHandleVariableCommunicationStepSize=False,
-            canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+            script, dest=tmp / "out", project_files=[package], needsExecutionTool=True,
+            canHandleVariableCommunicationStepSize=True, canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         with zipfile.ZipFile(raw) as z:
             files = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+        # FMI 2.0.4 §2.3: the documentation entry point and the icon, in the FMU's root.
+        files["documentation/index.html"] = _documentation(files["modelDescription.xml"], law)
+        files["model.png"] = icon_png("controller")
         target = out_dir / f"{model}.fmu"
         write_deterministic_zip(files, target)
     return target

@@ -1,24 +1,33 @@
 """The controller FMU: one pythonfmu slave class around the *same* controller objects as
 the pure-Python loop (:mod:`fgds_fmu.control`); one FMU is built per law.
 
-Sampling semantics (also written into each modelDescription.xml): the master sets the
-inputs measured at communication point t, calls ``fmi2DoStep(t, h)``, and the outputs then
-hold the effort to apply over [t, t + h] — a sampled controller with no added delay when
-the master steps the controller before the plant (Gauss-Seidel). ``h`` must equal the
-``period`` parameter (the FGDS filter is discretised for it), so the FMU declares
-``canHandleVariableCommunicationStepSize="false"``.
+Sampling semantics (:data:`.sampling.SEMANTICS`, also in each modelDescription.xml and in
+docs/fmu_semantics.md): an internal sample clock at the parameter ``period``, started at
+fmi2SetupExperiment's startTime; ``fmi2DoStep(t, h)`` accepts any h > 0 and runs the law
+once per sample instant in [t, t + h) on the inputs set at t, the outputs holding the last
+sample's values. At h = period that is one call of the law per step, at t: the pure-Python
+loop, bit for bit.
 
-Errors: pythonfmu turns an exception escaping Python into fmi2Fatal, so nothing escapes
-here. Any failure (bad input such as NaN, a step size that is not the period, a parameter
-set that violates Theorem 1) is logged at error level, ``doStep`` answers fmi2Discard, and
-the instance refuses every later step until ``fmi2Reset`` or ``fmi2SetFMUstate`` restores a
-good state. (pythonfmu 0.7 cannot return fmi2Error from Python code; the native C
-controller FMU can.)
+Errors (FMI 2.0.4 §2.1.3, §2.1.5) within what pythonfmu 0.7 can express:
+* every refusal is logged at error level, even with logging off (:class:`_HostLogger`:
+  pythonfmu 0.7 forwards ``Fmi2Slave.log`` messages only with debug logging on);
+* parameters the law refuses (Theorem 1 bounds, a period <= 0, non-finite values) are
+  refused at fmi2ExitInitializationMode: Python raises, which pythonfmu answers with
+  fmi2Fatal, the only non-OK status it has for that call;
+* a failing step (bad input, a communication point that is not the FMU time, a non-finite
+  effort) answers fmi2Discard (pythonfmu's status for ``do_step`` returning False), as do
+  all later steps until fmi2Reset or fmi2SetFMUstate restores a good state; a forbidden set
+  (an output, a fixed parameter after initialization) cannot answer a status in pythonfmu,
+  so it is refused, logged, and the instance stops stepping likewise.
+The native C controller FMUs answer fmi2Error in all these cases.
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import math
+import platform
+import sys
 import uuid
 from dataclasses import fields
 
@@ -28,6 +37,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from ..control import CONTROLLERS, CTMParams, FGDSParams, PIDParams, make_controller
 from ..model.kinematics import TOOL_OFFSET_DEFAULT
+from .sampling import SEMANTICS, samples_in_step
 from .units import add_unit_definitions
 
 PARAMS = {"fgds": FGDSParams, "ctm": CTMParams, "pid": PIDParams}
@@ -47,9 +57,9 @@ INPUTS = {
     "F_e": (("N", "N", "N"), "measured interaction force at the tool tip, RCM frame"),
 }
 OUTPUTS = {
-    "tau": (EFFORT, "joint effort to apply over [t, t+h]"),
-    "K1": (("1/s",) * 3, "fuzzy gain K1 of the last step (Table I)"),
-    "K2": (("1/s",) * 3, "K2 = epsilon*K1 of the last step"),
+    "tau": (EFFORT, "joint effort of the last sample, held until the next one"),
+    "K1": (("1/s",) * 3, "fuzzy gain K1 of the last sample (Table I)"),
+    "K2": (("1/s",) * 3, "K2 = epsilon*K1 of the last sample"),
     "S1": (JOINT, "first surface S1 = q - q_ref, eq. (8)"),
     "S2": (JOINT_RATE, "second surface S2 = qd - x2f, eq. (12)"),
 }
@@ -63,17 +73,17 @@ PARAM_UNITS = {
     ("pid", "ki"): ("N.m/(rad.s)", "N.m/(rad.s)", "N/(m.s)"), "i_limit": EFFORT,
     "tracking_tolerance": JOINT, "effort_max": EFFORT,
 }
-SEMANTICS = (
-    "Sampled controller: the master sets the inputs measured at communication point t, calls "
-    "doStep(t, h) with h = period, and the outputs then hold the effort to apply over [t, t+h] "
-    "(no added delay when the controller is stepped before the plant, Gauss-Seidel). On a failure "
-    "(bad input, h != period, parameters violating the law's bounds) doStep logs an error and "
-    "answers fmi2Discard, and every later step is refused until fmi2Reset or fmi2SetFMUstate.")
+#: What a failure does in this FMU (the native twins answer fmi2Error instead).
+ERRORS = (
+    " Errors are logged even with logging off. Parameters the law refuses (Theorem 1 bounds, "
+    "period <= 0, non-finite values) are refused at fmi2ExitInitializationMode (fmi2Fatal: pythonfmu "
+    "0.7 has no other status for it); a failing step (bad input, a non-finite effort) answers "
+    "fmi2Discard, and every later step is refused until fmi2Reset or fmi2SetFMUstate.")
 DESCRIPTIONS = {
     "fgds": "Fuzzy Gain Dynamic Surface torque controller of the da Vinci PSM joints 1-3 "
-            "(eqs. 8-22, Table I). " + SEMANTICS,
-    "ctm": "Computed-torque controller of the da Vinci PSM joints 1-3 (the paper's Case I). " + SEMANTICS,
-    "pid": "dVRK default PSM joint PID (sawControllersPID-PSM.json) for joints 1-3. " + SEMANTICS,
+            "(eqs. 8-22, Table I). " + SEMANTICS + ERRORS,
+    "ctm": "Computed-torque controller of the da Vinci PSM joints 1-3 (the paper's Case I). " + SEMANTICS + ERRORS,
+    "pid": "dVRK default PSM joint PID (sawControllersPID-PSM.json) for joints 1-3. " + SEMANTICS + ERRORS,
 }
 
 
@@ -82,13 +92,72 @@ def _param_unit(law: str, name: str, index: int | None) -> str:
     return unit[index] if isinstance(unit, tuple) else unit
 
 
+_LOGGER_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                                ctypes.c_char_p)
+
+
+class _HostLogger:
+    """Error messages straight to the importer's fmi2CallbackLogger, whatever loggingOn is.
+
+    FMI 2.0.4 §2.1.5 reserves loggingOn for debug messages, and the Reference FMUs log
+    errors regardless of it; pythonfmu 0.7 drops every ``Fmi2Slave.log`` message while
+    debug logging is off (``PyLogger::log`` in its Logger.hpp filters on it; ``log``'s
+    ``debug`` argument is deprecated and has no effect). Its wrapper passes the address of
+    that logger object as the ``logger`` keyword. For pythonfmu 0.7 on 64-bit Linux
+    (Itanium C++ ABI, libstdc++) the object (``Fmi2Logger`` of its fmi2.cpp) is
+
+        +0 vtable, +8 bool debugLogging_, +16 std::string instanceName_,
+        +48 std::vector<std::string> categories_, +72 const fmi2CallbackFunctions *f_
+
+    and fmi2CallbackFunctions is {logger, allocateMemory, freeMemory, stepFinished,
+    componentEnvironment}. :meth:`attach` reads it only after checking that layout
+    (instanceName_ holds this instance's name, in its in-object buffer when short; a
+    well-formed vector; non-NULL callbacks) and otherwise returns None: errors then go
+    through ``Fmi2Slave.log``, shown only with logging on, as before."""
+
+    def __init__(self, function: int, environment: int | None, instance_name: str):
+        self._call = _LOGGER_TYPE(function)
+        self._environment = environment
+        self._name = instance_name.encode("utf-8", "replace")
+
+    @classmethod
+    def attach(cls, address, instance_name: str) -> "_HostLogger | None":
+        import pythonfmu
+
+        if not (isinstance(address, int) and address > 0 and pythonfmu.__version__.startswith("0.7.")
+                and sys.platform.startswith("linux") and platform.machine() in ("x86_64", "aarch64")
+                and ctypes.sizeof(ctypes.c_void_p) == 8):
+            return None
+        word = lambda offset: ctypes.c_size_t.from_address(address + offset).value  # noqa: E731
+        name = instance_name.encode("utf-8")
+        data, size = word(16), word(24)
+        if size != len(name) or not data or (size < 16 and data != address + 32) or \
+                ctypes.string_at(data, size) != name:
+            return None
+        begin, end, capacity = word(48), word(56), word(64)
+        if not (begin <= end <= capacity and (end - begin) % 32 == 0):
+            return None
+        functions = word(72)
+        if not functions:
+            return None
+        logger = ctypes.c_size_t.from_address(functions).value
+        if not logger:
+            return None
+        return cls(logger, ctypes.c_void_p.from_address(functions + 32).value, instance_name)
+
+    def error(self, message: str) -> None:
+        # The logger reads the message as a printf format (FMI 2.0.4 §2.1.5): escape '%'.
+        self._call(self._environment, self._name, int(Fmi2Status.error), b"logStatusError",
+                   message.replace("%", "%%").encode("utf-8", "replace"))
+
+
+_Py_IncRef = ctypes.PYFUNCTYPE(None, ctypes.py_object)(("Py_IncRef", ctypes.pythonapi))
+
+
 class ControllerSlave(Fmi2Slave):
     """pythonfmu slave for one control law; subclasses set ``law`` ('fgds', 'ctm', 'pid')."""
 
     law: str = ""
-    author = "fgds-fmu"
-    license = "BSD-3-Clause"
-    version = "0.1.0"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -126,8 +195,15 @@ class ControllerSlave(Fmi2Slave):
                        self._par["tool_offset"], 0, Fmi2Causality.parameter, Fmi2Variability.fixed,
                        Fmi2Initial.exact)
         self._controller = None
+        self._period = defaults.period  # s, of the controller built at initialization
         self._error: str | None = None
         self._initialized = False
+        # The sample clock (sampling.py) and the FMU time: t0 (s), the FMU time (s), the
+        # index of the next sample instant t0 + k·period, stopTime (s) or None.
+        self._t0, self._time, self._next_sample, self._stop = 0.0, 0.0, 0, None
+        # Set only inside pythonfmu's wrapper, which passes its logger's address.
+        self._in_wrapper = isinstance(kwargs.get("logger"), int)
+        self._host = _HostLogger.attach(kwargs.get("logger"), self.instance_name) if self._in_wrapper else None
 
     def _register(self, name, unit, description, store, index, causality, variability, initial):
         def setter(v, store=store, index=index):
@@ -165,10 +241,14 @@ class ControllerSlave(Fmi2Slave):
 
     # -- model description -------------------------------------------------------------
     def to_xml(self, model_options=None):
-        """pythonfmu's description plus units, a deterministic GUID and no build date
-        (so the same sources build the same FMU)."""
+        """pythonfmu's description plus units, the metadata of :mod:`.metadata` (with its
+        fixed generationDateAndTime in place of the build time) and a deterministic GUID,
+        so the same sources build the same FMU. Runs at build time only."""
+        from .metadata import description_attributes
+
         root = super().to_xml(model_options or {})
-        root.attrib.pop("generationDateAndTime", None)
+        for key, value in description_attributes().items():
+            root.set(key, value)
         for vr, sv in enumerate(root.find("ModelVariables")):
             real = sv.find("Real")
             unit = self._units.get(sv.get("name"))
@@ -186,12 +266,33 @@ class ControllerSlave(Fmi2Slave):
         return root
 
     # -- life cycle ----------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        # The sample clock starts at startTime (t_0 = t0); the first doStep must start there.
+        if not math.isfinite(start_time) or (stop_time is not None and not stop_time >= start_time):
+            self._fail(f"fmi2SetupExperiment: startTime = {start_time!r} s, stopTime = {stop_time!r} s: need a "
+                       "finite startTime <= stopTime")
+            return
+        self._t0 = self._time = float(start_time)
+        self._stop = None if stop_time is None else float(stop_time)
+
     def exit_initialization_mode(self):
         self._initialized = True
-        self._build_controller()
+        if self._error is None:  # else a call before this one was refused already
+            self._build_controller()
+        if self._error is not None:
+            # A refusal needs a non-OK status (FMI 2.0.4 §2.1.3): pythonfmu 0.7 has only
+            # fmi2Fatal, for an exception. Its handler (handle_py_exception) drops one
+            # reference to the instance, its class and its log queue, and fmi2FreeInstance
+            # drops them again: a use-after-free that crashed the process after 140-170
+            # such cycles mixed with resets or good ones (measured; a minimal pythonfmu slave
+            # within 20). One reference more each makes the first drop harmless.
+            if self._in_wrapper:
+                for obj in (self, type(self), self.log_queue):
+                    _Py_IncRef(obj)
+            raise ValueError(self._error)
 
     def _build_controller(self):
-        self._controller, self._error = None, None
+        self._controller = None
         try:
             for name, values in self._par.items():
                 for v in values:
@@ -202,35 +303,60 @@ class ControllerSlave(Fmi2Slave):
             self._controller = make_controller(self.law, params=params)
             if hasattr(self._controller, "tool_offset"):
                 self._controller.tool_offset = self._par["tool_offset"][0]
+            self._period = float(params.period)
         except (ValueError, TypeError) as exc:
-            self._fail(f"parameters refused: {exc}")
+            self._controller = None
+            self._fail(f"fmi2ExitInitializationMode: parameters refused: {exc}")
+
+    def _log_error(self, message: str) -> None:
+        if self._host is not None:
+            self._host.error(message)
+        else:
+            self.log(message, Fmi2Status.error)
 
     def _fail(self, message: str):
         self._error = message
-        self.log(f"{self.instance_name}: {message}; doStep is refused until reset or a state restore",
-                 Fmi2Status.error)
+        self._log_error(f"{self.instance_name}: {message}; doStep is refused until reset or a state restore")
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._error is None and not self._initialized:
             self._fail("doStep called before initialization was completed (fmi2ExitInitializationMode)")
         if self._error is not None:
-            self.log(f"{self.instance_name}: step at t={current_time:.9g} refused: {self._error}", Fmi2Status.error)
+            self._log_error(f"{self.instance_name}: step at t={current_time:.9g} refused: {self._error}")
             return False
-        try:
-            period = self._controller.params.period
-            if not abs(step_size - period) <= 1e-9 * period:
-                raise ValueError(f"communication step {step_size!r} s differs from the parameter period {period!r} s")
-            i = self._in
-            tau = self._controller.step(i["q"], i["qd"], i["q_ref"], i["qd_ref"], i["qdd_ref"], i["F_e"])
-            self._out["tau"][:] = tau.tolist()
+        t, h, now = current_time, step_size, self._time
+        # The checks of the native layer (native/src/fmi2Functions.c, fmi2DoStep).
+        if not (math.isfinite(h) and h > 0.0):
+            self._fail(f"fmi2DoStep: communicationStepSize = {h!r} s must be finite and > 0")
+            return False
+        if not math.isfinite(t) or abs(t - now) > 1e-9 * max(abs(now), h):
+            self._fail(f"fmi2DoStep: currentCommunicationPoint = {t!r} s does not match the FMU time {now!r} s")
+            return False
+        if self._stop is not None and t + h > self._stop + 1e-9 * max(abs(self._stop), h):
+            self._fail(f"fmi2DoStep: the step to {t + h!r} s ends after stopTime = {self._stop!r} s")
+            return False
+        n = samples_in_step(self._t0, self._period, self._next_sample, t, h)
+        if n:
+            try:
+                i, ctl = self._in, self._controller
+                for _ in range(n):  # zero-order hold: every sample sees the inputs set at t
+                    tau = ctl.step(i["q"], i["qd"], i["q_ref"], i["qd_ref"], i["qdd_ref"], i["F_e"])
+                tau = tau.tolist()
+                if not math.isfinite(tau[0] + tau[1] + tau[2]):
+                    raise ValueError(f"the effort {tau} is not finite")
+            except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu (→ fmi2Fatal)
+                # Outputs keep their values; the controller's state no longer matters: the
+                # error state refuses every step until a reset or a state restore sets it.
+                self._fail(f"step at t={t:.9g} failed: {exc}")
+                return False
+            self._out["tau"][:] = tau
             if self.law == "fgds":
-                last = self._controller.last_step
+                last = ctl.last_step
                 for name in ("K1", "K2", "S1", "S2"):
                     self._out[name][:] = last[name]
-            return True
-        except Exception as exc:  # noqa: BLE001 - nothing may escape into pythonfmu (→ fmi2Fatal)
-            self._fail(f"step at t={current_time:.9g} failed: {exc}")
-            return False
+            self._next_sample += n
+        self._time = t + h
+        return True
 
     # -- FMU state: registered variables + the controller's hidden state -----------------
     def _get_fmu_state(self):
@@ -239,16 +365,19 @@ class ControllerSlave(Fmi2Slave):
                 "outputs": {k: list(v) for k, v in self._out.items()},
                 "params": {k: list(v) for k, v in self._par.items()},
                 "controller": None if self._controller is None else self._controller.get_state(),
+                "clock": [self._t0, self._time, self._next_sample, self._stop],
                 "error": self._error}
 
     def _set_fmu_state(self, state):
         self._initialized = state["initialized"]
+        self._t0, self._time, self._next_sample, self._stop = state["clock"]
         for group, store in (("inputs", self._in), ("outputs", self._out), ("params", self._par)):
             for k, v in state[group].items():
                 store[k][:] = v
         if state["controller"] is None:
             self._controller, self._error = None, state["error"]
             return
+        self._error = None
         self._build_controller()
         if self._controller is not None:
             self._controller.set_state(state["controller"])

@@ -83,8 +83,8 @@ def test_engine_applies_the_ssd_parameters_and_reproduces_the_trajectory(engine)
     r, m = result(engine, "FGDS"), result("master", "FGDS")
     assert r.dtype.names == m.dtype.names
     assert np.array_equal(r["time"], m["time"])
-    # The plant starts at the SSD's q0 (the FMU's default is (0, 0, 0.12)), then moves
-    # ~1e-6 in the first step.
+    # The plant starts at the SSD's q0 (also the FMU's default now, the default scenario's
+    # start, tests/cosim/test_default_scenario.py), then moves ~1e-6 in the first step.
     system = read_ssp(SSP["FGDS"])
     system.close()
     plant = next(c for c in system.components if c.name == "plant").parameters
@@ -122,13 +122,16 @@ def test_fgds_beats_ctm_on_every_axis_in_every_engine(engine):
     assert np.all(3 * fgds <= ctm), (fgds, ctm)
 
 
-@pytest.mark.parametrize("engine", sorted(ENGINES))
-def test_a_step_the_controller_refuses_is_an_error_naming_the_engine(engine):
-    result(engine, "FGDS")  # skips when the engine is not installed
-    # The controller FMU refuses h != its period (1 ms); ECOS ignores the refusal, so its
-    # adapter checks the period before running.
-    with pytest.raises(EngineError, match=f"^{engine}.*(discard|Step not complete|period)"):
-        ENGINES[engine](SSP["FGDS"], 0.01, 2e-3)
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_engine_runs_the_ssp_at_a_step_other_than_the_period(engine):
+    """The controller's sample clock (tests/fmu/test_sample_clock.py): at h = 2 ms, twice its
+    period, the engine runs the SSP (two samples per step on held inputs) and tracks as at
+    1 ms: RMS tip error within 5 % (measured within 1 %, 5 s). (ECOS's adapter,
+    fgds_fmu/cosim/engines.py, still refuses such a step, from the time the controller did.)"""
+    at_period = result(engine, "FGDS")  # skips when the engine is not installed
+    coarse = ENGINES[engine](SSP["FGDS"], STOP, 2 * STEP)
+    assert len(coarse) == round(STOP / (2 * STEP)) and np.all(np.isfinite(joints(coarse, "controller", "tau")))
+    np.testing.assert_allclose(rms_tip_error(coarse), rms_tip_error(at_period), rtol=0.05)
 
 
 def test_a_missing_file_is_an_error_naming_the_engine(tmp_path):

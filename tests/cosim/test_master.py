@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from fgds_fmu.cosim import CoSimError, CoSimulation
-from fgds_fmu.cosim.closed_loop import FMU_DIR, psm_system, simulate_fmu
+from fgds_fmu.cosim.closed_loop import FMU_DIR, as_sim_result, psm_system, simulate_fmu
+from fgds_fmu.model.kinematics import TOOL_OFFSET_DEFAULT
 from fgds_fmu.cosim.release import SYSTEMS, build_ssp
 from fgds_fmu.scenario import Scenario
 
@@ -73,14 +74,26 @@ def test_set_up_mistakes_get_clear_errors(action, match):
         action(sim)
 
 
-def test_an_fmu_error_stops_the_run_with_its_message():
-    sim = psm_system(FMU_DIR / "FGDSController.fmu", plant_params={"mass_scale": 1.0},
-                     controller_params={"period": 1e-3})
-    with pytest.raises(CoSimError, match="differs from the parameter period"):
-        sim.run(stop_time=0.1, step=2e-3)
-    bad = psm_system(FMU_DIR / "FGDSController.fmu", plant_params={"mass_scale": -1.0})
+@pytest.mark.parametrize("controller", ["FGDSController.fmu", "FGDSControllerNative.fmu"])
+def test_an_fmu_error_stops_the_run_with_its_message(controller):
+    sim = psm_system(FMU_DIR / controller, controller_params={"tau2": 0.8})  # Theorem 1: tau2 < 0.8 s
+    with pytest.raises(CoSimError, match="controller.*failed to initialise.*Theorem 1.*0.8 s"):
+        sim.run(stop_time=0.1, step=1e-3)
+    bad = psm_system(FMU_DIR / controller, plant_params={"mass_scale": -1.0})
     with pytest.raises(CoSimError, match="mass_scale"):
         bad.run(stop_time=0.1, step=1e-3)
+
+
+@pytest.mark.parametrize("controller", ["FGDSController.fmu", "FGDSControllerNative.fmu"])
+def test_a_master_step_of_two_periods_runs_and_still_tracks(controller):
+    """The controller's sample clock (tests/fmu/test_sample_clock.py) under our master at
+    h = 2 ms with the period at 1 ms: two samples per step on held inputs. The loop tracks
+    as at 1 ms: RMS tip error within 5 % per axis (measured within 1 % over 2 s and 10 s)."""
+    fine = simulate_fmu("fgds", duration=2.0).rms_tip_error()
+    raw = psm_system(FMU_DIR / controller, controller_params={"period": 1e-3}).run(stop_time=2.0, step=2e-3)
+    assert len(raw.data) == 1000 and np.all(np.isfinite(raw.data["controller.tau[3]"]))
+    coarse = as_sim_result(raw, "fgds", TOOL_OFFSET_DEFAULT).rms_tip_error()
+    np.testing.assert_allclose(coarse, fine, rtol=0.05)
 
 
 def test_cli_cosim_writes_a_csv_like_fgds_simulate(tmp_path):

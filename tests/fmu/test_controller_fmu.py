@@ -23,7 +23,7 @@ INPUT_NAMES = [f"{n}[{i}]" for n in ("q_ref", "qd_ref", "qdd_ref", "q", "qd", "F
 class Controller:
     """A controller FMU instance on fmpy, with its log."""
 
-    def __init__(self, law, instance="ctl", parameters=None):
+    def __init__(self, law, instance="ctl", parameters=None, initialize=True):
         path = FMUS / f"{MODEL_NAMES[law]}.fmu"
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
@@ -34,7 +34,8 @@ class Controller:
         for name, value in (parameters or {}).items():
             self.slave.setReal([self.vr[name]], [value])
         self.slave.enterInitializationMode()
-        self.slave.exitInitializationMode()
+        if initialize:
+            self.slave.exitInitializationMode()
         self.ins = [self.vr[n] for n in INPUT_NAMES]
         self.tau = [self.vr[f"tau[{i}]"] for i in (1, 2, 3)]
 
@@ -70,8 +71,8 @@ def test_variable_contract_names_units_and_start_values():
     assert (v["q[1]"].unit, v["q[3]"].unit, v["tau[1]"].unit, v["tau[3]"].unit) == ("rad", "m", "N.m", "N")
     assert v["tau2"].unit == "s" and float(v["tau2"].start) == 0.005 and v["tau2"].causality == "parameter"
     assert float(v["epsilon"].start) == 1.0 and v["k1_min[3]"].unit == "1/s"
-    assert "doStep(t, h)" in md.description and md.coSimulation.canGetAndSetFMUstate
-    assert not md.coSimulation.canHandleVariableCommunicationStepSize
+    assert "fmi2DoStep(t, h)" in md.description and md.coSimulation.canGetAndSetFMUstate
+    assert md.coSimulation.canHandleVariableCommunicationStepSize  # the sample clock: test_sample_clock.py
     ctm = {x.name: x for x in read_model_description(str(FMUS / "CTMController.fmu")).modelVariables}
     assert [float(ctm[f"kp[{i}]"].start) for i in (1, 2, 3)] == [10.0, 8.0, 50.0]
     assert [float(ctm[f"kd[{i}]"].start) for i in (1, 2, 3)] == [5.0, 5.0, 25.0]
@@ -142,19 +143,30 @@ def test_nan_input_is_refused_logged_and_recoverable_by_state_restore():
     fmu.free()
 
 
-def test_wrong_step_size_is_refused_with_a_log_line():
+@pytest.mark.parametrize("t, h, words", [
+    (0.0, 0.0, "must be finite and > 0"), (0.0, float("nan"), "must be finite and > 0"),
+    (0.5, 1e-3, "does not match the FMU time"),
+])
+def test_a_step_the_clock_cannot_take_is_refused_with_a_log_line(t, h, words):
+    """Any h > 0 is a step (test_sample_clock.py); h <= 0, NaN or a communication point
+    that is not the FMU time are refused, as the native layer does."""
     fmu = Controller("ctm")
     with pytest.raises(Exception, match="discard"):
-        fmu.step(0.0, np.zeros(18), h=2e-3)
-    assert any("differs from the parameter period" in m for _, _, m in fmu.log)
+        fmu.step(t, np.zeros(18), h=h)
+    assert any(s == "Error" and words in m for s, _, m in fmu.log), fmu.log
     fmu.free()
 
 
 @pytest.mark.parametrize("params, words", [
     ({"k1_min[1]": 2.0}, "Theorem 1"), ({"tau2": -1.0}, "tau2"), ({"epsilon": float("inf")}, "finite"),
+    ({"period": 0.0}, "period"), ({"period": 0.02}, "too high for the control period"),
 ])
-def test_bad_parameters_are_refused_at_the_first_step(params, words):
-    fmu = Controller("fgds", parameters=params)
+def test_bad_parameters_are_refused_at_exit_initialization_mode(params, words):
+    """pythonfmu 0.7's only non-OK status there is fmi2Fatal (the native twin: fmi2Error,
+    test_native_controller.py); the reason is logged, and no step is taken after."""
+    fmu = Controller("fgds", parameters=params, initialize=False)
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed with status 4"):
+        fmu.slave.exitInitializationMode()
     assert any(s == "Error" and words in m for s, _, m in fmu.log), fmu.log
     with pytest.raises(Exception, match="discard"):
         fmu.step(0.0, np.zeros(18))

@@ -35,6 +35,7 @@ from fgds_fmu.cosim import CoSimulation
 from fgds_fmu.cosim.closed_loop import as_sim_result, plant_parameters, psm_system, trajectory_parameters
 from fgds_fmu.cosim.master import close_slave, open_slave
 from fgds_fmu.fmu.build import build_native_fmu
+from fgds_fmu.fmu.sampling import SEMANTICS
 from fgds_fmu.model.kinematics import TOOL_OFFSET_DEFAULT
 from fgds_fmu.scenario import Scenario
 from fgds_fmu.trajectory import SinusoidTrajectory
@@ -228,9 +229,9 @@ def test_variables_are_those_of_the_pythonfmu_fmu(law):
     python = read_model_description(str(FMUS / f"{PYTHONFMU[law]}.fmu"))
     assert _contract(native) == _contract(python)
     for md in (native, python):
-        assert not md.coSimulation.canHandleVariableCommunicationStepSize
+        assert md.coSimulation.canHandleVariableCommunicationStepSize  # the sample clock
         assert float(md.defaultExperiment.stepSize) == H
-        assert "doStep(t, h)" in md.description
+        assert SEMANTICS in md.description  # one text for both (test_sample_clock.py)
     assert not native.coSimulation.needsExecutionTool and native.coSimulation.canGetAndSetFMUstate
     # Parameter starts are the Python defaults (controller_slave.py takes them from there).
     params = FGDSParams() if law == "fgds" else CTMParams()
@@ -451,10 +452,14 @@ def test_non_finite_input_is_refused_at_set_time(law, name, value, make_native):
     assert_error(fmu, fmu.set, {name: value}, says=f"{name} = {value:g} is not finite")
 
 
-@pytest.mark.parametrize("law, h", [("fgds", 2e-3), ("ctm", 0.5e-3)])
-def test_step_size_other_than_the_period_is_refused(law, h, make_native):
+@pytest.mark.parametrize("law, h, says", [
+    ("fgds", 0.0, "communicationStepSize = 0 must be finite and > 0"),
+    ("ctm", -1e-3, "communicationStepSize = -0.001 must be finite and > 0"),
+])
+def test_a_step_size_that_is_not_positive_is_refused(law, h, says, make_native):
+    """Every h > 0 is a step of the sample clock (test_sample_clock.py); h <= 0 is not."""
     fmu = make_native(law)
-    assert_error(fmu, fmu.step, 0.0, np.zeros(18), h, says="differs from the parameter period = 0.001 s")
+    assert_error(fmu, fmu.step, 0.0, np.zeros(18), h, says=says)
 
 
 @pytest.mark.parametrize("law", LAWS)

@@ -16,6 +16,7 @@ from fmpy.validation import validate_fmu
 from fgds_fmu.fmu.build import NATIVE_DIR, build_plant_fmu, read_model_config
 from fgds_fmu.model.kinematics import EFFORT_MAX, TOOL_OFFSET_DEFAULT
 from fgds_fmu.model.plant import PlantParams
+from fgds_fmu.scenario import Scenario
 
 EFFORT_UNITS = ("N.m", "N.m", "N")
 
@@ -37,7 +38,7 @@ def test_zip_is_deterministic_and_carries_the_sources(plant_fmu, unzipdir):
     assert {i.external_attr >> 16 for i in infos} == {0o100644}
     assert "binaries/linux64/PSMPlant.so" in names and "modelDescription.xml" in names
     for src in ("fmi2Functions.c", "fmu_model.h", "config.h", "model.c", "psm_rigid_body.c", "psm_rigid_body.h",
-                "psm_kinematics.c", "psm_kinematics.h", "guid.h", "buildDescription.xml"):
+                "psm_kinematics.c", "psm_kinematics.h", "guid.h", "derived.h", "buildDescription.xml"):
         assert f"sources/{src}" in names
     (config,) = read_build_description(unzipdir, validate=True)
     assert config.modelIdentifier == "PSMPlant"
@@ -83,8 +84,8 @@ def _python_default(name: str):
     base, _, index = name.partition("[")
     i = int(index[:-1]) - 1 if index else None
     parts = base.split(".")
-    if parts[0] == "q0":
-        return (0.0, 0.0, 0.12)[i]  # dVRK homing: insertion 12 cm (dvrk_psm.md §1)
+    if parts[0] == "q0":  # the default scenario's start: the reference at t = 0 (sim.simulate)
+        return float(Scenario().trajectory.sample(0.0)[0][i])
     if parts[0] == "qd0":
         return 0.0
     if parts[0] == "inertia":
@@ -130,8 +131,8 @@ def test_c_start_values_equal_the_model_description(make_plant, model_descriptio
         (value,) = getter([v.valueReference])
         expected = {"Real": float, "Integer": int, "Boolean": lambda s: s == "true"}[v.type](v.start)
         assert value == expected, v.name
-    # Outputs in initialization mode are the initial state.
-    assert plant.get(["q[1]", "q[2]", "q[3]"]).tolist() == [0.0, 0.0, 0.12]
+    # Outputs in initialization mode are the initial state: the default scenario's start.
+    assert plant.get(["q[1]", "q[2]", "q[3]"]).tolist() == Scenario().trajectory.sample(0.0)[0].tolist()
 
 
 def test_config_table_matches_the_model_description(model_description):

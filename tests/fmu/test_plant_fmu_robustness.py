@@ -132,7 +132,7 @@ def test_reset_restores_the_start_values(make_plant):
     plant.slave.setupExperiment(startTime=0.0)
     plant.slave.enterInitializationMode()
     plant.slave.exitInitializationMode()
-    assert plant.get(["q[3]"])[0] == 0.12
+    assert plant.get(["q[3]"])[0] == float(plant.variables["q0[3]"].start) != 0.2
 
 
 def _resident_bytes() -> int:

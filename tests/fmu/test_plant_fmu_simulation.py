@@ -25,7 +25,8 @@ def test_ten_seconds_equal_the_python_step_loop(make_plant, reference_plant):
     """10 s at 1 ms, stops and disturbance on. Tolerance per state component:
     |fmu - python| <= 1e-9 * max(1, |python|) (relative above 1 rad or 1 m, absolute below)."""
     params = {"disturbance_amplitude": 1.0}
-    fmu, ref = make_plant(params), reference_plant(params)
+    start = {"q0[1]": 0.0, "q0[2]": 0.0, "q0[3]": 0.12}  # the homing posture, the scripted efforts' origin
+    fmu, ref = make_plant({**params, **start}), reference_plant(params)
     vr_in, vr_out = fmu.vr(INPUTS), fmu.vr(STATE)
     q, qd = np.array([0.0, 0.0, 0.12]), np.zeros(3)
     worst, in_stop = 0.0, 0
@@ -52,7 +53,7 @@ def _energies(fmu, steps: int) -> np.ndarray:
 
 
 def test_energy_is_conserved_without_friction(make_plant, reference_plant):
-    params = {"friction_scale": 0.0, "hard_stops": False, "q0[1]": 0.2, "q0[2]": -0.1, "qd0[1]": 0.5,
+    params = {"friction_scale": 0.0, "hard_stops": False, "q0[1]": 0.2, "q0[2]": -0.1, "q0[3]": 0.12, "qd0[1]": 0.5,
               "qd0[2]": -0.3, "qd0[3]": 0.02}
     e = _energies(make_plant(params), 5000)  # 5 s, tau = 0
     assert abs(e[0]) > 0.1

@@ -10,11 +10,9 @@
 #include "psm_rigid_body.h"
 
 #define MODEL_IDENTIFIER "CTMControllerNative"
-#define MODEL_DESCRIPTION "Computed-torque controller of the da Vinci PSM joints 1-3 (the paper's Case I) in C, no Python at run time; the variables of CTMController.fmu. Sampled controller: the master sets the inputs measured at communication point t, calls doStep(t, h) with h = period, and the outputs then hold the effort to apply over [t, t+h] (no added delay when the controller is stepped before the plant, Gauss-Seidel: the outputs declare their dependencies on the inputs). A step size other than period, non-positive gains and non-finite inputs are refused with fmi2Error and a log line; fmi2Reset or fmi2SetFMUstate recovers."
+#define MODEL_DESCRIPTION "Computed-torque controller of the da Vinci PSM joints 1-3 (the paper's Case I) in C, no Python at run time; the variables of CTMController.fmu. @SAMPLED_CONTROLLER_SEMANTICS@ Errors answer fmi2Error with a log line, logged even with logging off: non-positive gains or period at fmi2ExitInitializationMode, non-finite inputs at fmi2SetReal, a non-finite effort at fmi2DoStep (the state at t is kept); fmi2Reset or fmi2SetFMUstate recovers."
 #define DEFAULT_STOP_TIME 10.0
 #define DEFAULT_STEP_SIZE 0.001
-/* Memoryless, but the same sampling contract as the FGDS controller it swaps with. */
-#define CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE 0
 /* psm/: the rigid-body dynamics shared with PSMPlant; controller/: the nominal model and the
  * computed-torque map shared with FGDSControllerNative. */
 #define MODEL_SOURCE_DIRS "psm controller"
@@ -26,13 +24,15 @@ typedef struct {
     double q_ref[3], qd_ref[3], qdd_ref[3];
     double q[3], qd[3];
     double f_e[3];           /* tool-tip force, RCM frame */
-    /* output of the last doStep, held over [t, t + h] */
+    /* output of the last sample, held until the next one */
     double tau[3];           /* N.m, N.m, N */
     /* parameters: CTMParams of computed_torque.py, then the tip offset */
     double kp[3];            /* 1/s2 */
     double kd[3];            /* 1/s */
     double period;           /* s */
     double tool_offset;      /* m */
+    /* the sample clock: index k of the next sample instant t0 + k*period (psm_controller.h) */
+    long long next_sample;
     /* derived at initialization */
     PsmRigidBody nominal;
 } ModelData;
@@ -60,16 +60,16 @@ typedef struct {
     X(Real, f_e[0], "F_e[1]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, x of the RCM frame") \
     X(Real, f_e[1], "F_e[2]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, y of the RCM frame") \
     X(Real, f_e[2], "F_e[3]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, z of the RCM frame") \
-    X(Real, tau[0], "tau[1]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], computed torque, yaw") \
-    X(Real, tau[1], "tau[2]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], computed torque, pitch") \
-    X(Real, tau[2], "tau[3]", output, discrete, "N", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], computed torque, insertion") \
+    X(Real, tau[0], "tau[1]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, yaw") \
+    X(Real, tau[1], "tau[2]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, pitch") \
+    X(Real, tau[2], "tau[3]", output, discrete, "N", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, insertion") \
     X(Real, kp[0], "kp[1]", parameter, fixed, "1/s2", 10.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, yaw") \
     X(Real, kp[1], "kp[2]", parameter, fixed, "1/s2", 8.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, pitch") \
     X(Real, kp[2], "kp[3]", parameter, fixed, "1/s2", 50.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, insertion") \
     X(Real, kd[0], "kd[1]", parameter, fixed, "1/s", 5.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, yaw") \
     X(Real, kd[1], "kd[2]", parameter, fixed, "1/s", 5.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, pitch") \
     X(Real, kd[2], "kd[3]", parameter, fixed, "1/s", 25.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, insertion") \
-    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0); the communication step must equal it") \
+    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
     X(Real, tool_offset, "tool_offset", parameter, fixed, "m", 0.4162, NOMIN, NOMAX, "tool-tip distance along the shaft from the adaptor (F_e acts there)")
 
 #endif

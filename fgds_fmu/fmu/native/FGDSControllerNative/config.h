@@ -11,11 +11,9 @@
 #include "psm_rigid_body.h"
 
 #define MODEL_IDENTIFIER "FGDSControllerNative"
-#define MODEL_DESCRIPTION "Fuzzy Gain Dynamic Surface torque controller of the da Vinci PSM joints 1-3 (eqs. 8-15, Table I) in C, no Python at run time; the variables of FGDSController.fmu. Sampled controller: the master sets the inputs measured at communication point t, calls doStep(t, h) with h = period, and the outputs then hold the effort to apply over [t, t+h] (no added delay when the controller is stepped before the plant, Gauss-Seidel: the outputs declare their dependencies on the inputs). A step size other than period, parameters violating Theorem 1 or the law's bounds, and non-finite inputs are refused with fmi2Error and a log line; fmi2Reset or fmi2SetFMUstate recovers."
+#define MODEL_DESCRIPTION "Fuzzy Gain Dynamic Surface torque controller of the da Vinci PSM joints 1-3 (eqs. 8-15, Table I) in C, no Python at run time; the variables of FGDSController.fmu. @SAMPLED_CONTROLLER_SEMANTICS@ Errors answer fmi2Error with a log line, logged even with logging off: parameters violating Theorem 1 or the law's bounds (period <= 0 included) at fmi2ExitInitializationMode, non-finite inputs at fmi2SetReal, a non-finite effort at fmi2DoStep (the state at t is kept); fmi2Reset or fmi2SetFMUstate recovers."
 #define DEFAULT_STOP_TIME 10.0
 #define DEFAULT_STEP_SIZE 0.001
-/* The filter (11) is discretised for one period: h must equal it. */
-#define CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE 0
 /* psm/: the rigid-body dynamics shared with PSMPlant; controller/: the nominal model and the
  * computed-torque map shared with CTMControllerNative. */
 #define MODEL_SOURCE_DIRS "psm controller"
@@ -29,7 +27,7 @@ typedef struct {
     double q_ref[3], qd_ref[3], qdd_ref[3];
     double q[3], qd[3];
     double f_e[3];           /* tool-tip force, RCM frame */
-    /* outputs of the last doStep, held over [t, t + h] */
+    /* outputs of the last sample, held until the next one */
     double tau[3];           /* N.m, N.m, N */
     double k1[3], k2[3];     /* 1/s */
     double s1[3];            /* rad, rad, m */
@@ -45,6 +43,8 @@ typedef struct {
      * (before the first step it starts at xbar2) */
     double x2f[3];
     fmi2Boolean initialised;
+    /* the sample clock: index k of the next sample instant t0 + k*period (psm_controller.h) */
+    long long next_sample;
     /* derived from the parameters at initialization */
     PsmRigidBody nominal;
     FuzzyGain fuzzy;
@@ -75,22 +75,22 @@ typedef struct {
     X(Real, f_e[0], "F_e[1]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, x of the RCM frame") \
     X(Real, f_e[1], "F_e[2]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, y of the RCM frame") \
     X(Real, f_e[2], "F_e[3]", input, continuous, "N", 0.0, NOMIN, NOMAX, "measured interaction force at the tool tip, z of the RCM frame") \
-    X(Real, tau[0], "tau[1]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], eq. (15), yaw") \
-    X(Real, tau[1], "tau[2]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], eq. (15), pitch") \
-    X(Real, tau[2], "tau[3]", output, discrete, "N", 0.0, NOMIN, NOMAX, "joint effort to apply over [t, t+h], eq. (15), insertion") \
-    X(Real, k1[0], "K1[1]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last step (Table I), yaw") \
-    X(Real, k1[1], "K1[2]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last step (Table I), pitch") \
-    X(Real, k1[2], "K1[3]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last step (Table I), insertion") \
-    X(Real, k2[0], "K2[1]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last step, yaw") \
-    X(Real, k2[1], "K2[2]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last step, pitch") \
-    X(Real, k2[2], "K2[3]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last step, insertion") \
-    X(Real, s1[0], "S1[1]", output, discrete, "rad", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last step, eq. (8), yaw") \
-    X(Real, s1[1], "S1[2]", output, discrete, "rad", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last step, eq. (8), pitch") \
-    X(Real, s1[2], "S1[3]", output, discrete, "m", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last step, eq. (8), insertion") \
-    X(Real, s2[0], "S2[1]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last step, eq. (12), yaw") \
-    X(Real, s2[1], "S2[2]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last step, eq. (12), pitch") \
-    X(Real, s2[2], "S2[3]", output, discrete, "m/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last step, eq. (12), insertion") \
-    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0); the communication step must equal it") \
+    X(Real, tau[0], "tau[1]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, eq. (15), yaw") \
+    X(Real, tau[1], "tau[2]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, eq. (15), pitch") \
+    X(Real, tau[2], "tau[3]", output, discrete, "N", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, eq. (15), insertion") \
+    X(Real, k1[0], "K1[1]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last sample (Table I), yaw") \
+    X(Real, k1[1], "K1[2]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last sample (Table I), pitch") \
+    X(Real, k1[2], "K1[3]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "fuzzy gain K1 of the last sample (Table I), insertion") \
+    X(Real, k2[0], "K2[1]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last sample, yaw") \
+    X(Real, k2[1], "K2[2]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last sample, pitch") \
+    X(Real, k2[2], "K2[3]", output, discrete, "1/s", 0.0, NOMIN, NOMAX, "K2 = epsilon*K1 of the last sample, insertion") \
+    X(Real, s1[0], "S1[1]", output, discrete, "rad", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last sample, eq. (8), yaw") \
+    X(Real, s1[1], "S1[2]", output, discrete, "rad", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last sample, eq. (8), pitch") \
+    X(Real, s1[2], "S1[3]", output, discrete, "m", 0.0, NOMIN, NOMAX, "first surface S1 = q - q_ref of the last sample, eq. (8), insertion") \
+    X(Real, s2[0], "S2[1]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), yaw") \
+    X(Real, s2[1], "S2[2]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), pitch") \
+    X(Real, s2[2], "S2[3]", output, discrete, "m/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), insertion") \
+    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
     X(Real, tau2, "tau2", parameter, fixed, "s", 0.005, 0.0, NOMAX, "time constant of the filter (11); Theorem 1 needs tau2 < 0.8 s") \
     X(Real, epsilon, "epsilon", parameter, fixed, "", 1.0, 0.0, NOMAX, "K2 = epsilon*K1; Theorem 1 needs epsilon*min(k1_min) > 1.25") \
     X(Real, k1_min[0], "k1_min[1]", parameter, fixed, "1/s", 4.0, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), yaw") \

@@ -10,7 +10,8 @@
  *     tau = J^T F_e + G + V + H (-K2 S2 + (xbar2 - x2f)/tau2)   (15)
  *
  * and (11) advanced by its exact zero-order-hold solution over one period. The outputs are
- * state: computed in doStep from the inputs at t and held until the next doStep.
+ * state: computed at each sample instant of the sample clock (psm_controller.h) from the
+ * inputs set at t, and held until the next sample.
  */
 #include <math.h>
 #include <string.h>
@@ -90,9 +91,11 @@ void model_initialize(ModelData *m) {
     fuzzy_gain_setup(&m->fuzzy, m->s1_scale, m->ds1_scale, m->k1_min, m->k1_max, m->sigma);
     m->decay = exp(-m->period / m->tau2);
     m->inv_tau2 = 1.0 / m->tau2;
-    /* FGDSController.reset: the first step sets the filter to xbar2 */
+    /* FGDSController.reset: the first sample sets the filter to xbar2; the sample clock
+     * starts at t_0 = startTime */
     memset(m->x2f, 0, sizeof m->x2f);
     m->initialised = fmi2False;
+    m->next_sample = 0;
 }
 
 void model_calculate_outputs(ModelData *m) {
@@ -101,26 +104,41 @@ void model_calculate_outputs(ModelData *m) {
 
 fmi2Status model_do_step(ModelInstance *comp, double t, double h) {
     ModelData *m = &comp->state.data;
-    double s1[3], ds1[3], k1[3], k2[3], s2[3], a[3], x2f_next[3], tau[3];
+    const long long n = psm_samples_in_step(comp->state.start_time, m->period, m->next_sample, t, h);
+    double s1[3], ds1[3], k1[3], k2[3], s2[3], a[3], xbar2[3], x2f[3], tau[3];
+    fmi2Boolean initialised = m->initialised;
+    long long k;
     int j;
-    if (psm_check_period(comp, t, h, m->period) != fmi2OK) return fmi2Error;
+    if (n == 0) return fmi2OK; /* no sample instant in [t, t + h): the outputs hold */
+    /* n samples on the inputs held at t (zero-order hold): S1, dS1, K1 and xbar2 are the same
+     * at each; the filter (11) advances once per sample. Worked on copies, committed at the
+     * end, so a refused step leaves the state at t. */
     for (j = 0; j < 3; j++) {
         s1[j] = m->q[j] - m->q_ref[j];    /* (8) */
         ds1[j] = m->qd[j] - m->qd_ref[j]; /* (9) */
     }
     fuzzy_gain_eval(&m->fuzzy, s1, ds1, k1); /* Table I */
     for (j = 0; j < 3; j++) {
-        double xbar2 = -k1[j] * s1[j] + m->qd_ref[j];     /* (10) */
-        double xf = m->initialised ? m->x2f[j] : xbar2;  /* (11): x2f(0) = xbar2(0) */
-        s2[j] = m->qd[j] - xf;                            /* (12) */
+        xbar2[j] = -k1[j] * s1[j] + m->qd_ref[j]; /* (10) */
         k2[j] = m->epsilon * k1[j];
-        a[j] = -k2[j] * s2[j] + (xbar2 - xf) * m->inv_tau2;  /* bracket of (15), rad/s2 | m/s2 */
-        x2f_next[j] = xbar2 + (xf - xbar2) * m->decay;       /* (11) over T, xbar2 held */
+        x2f[j] = m->x2f[j];
     }
-    psm_computed_torque(&m->nominal, m->tool_offset, m->q, m->qd, a, m->f_e, tau); /* (15) */
+    for (k = 0; k < n; k++) {
+        for (j = 0; j < 3; j++) {
+            double xf = initialised ? x2f[j] : xbar2[j];           /* (11): x2f(0) = xbar2(0) */
+            s2[j] = m->qd[j] - xf;                                   /* (12) */
+            a[j] = -k2[j] * s2[j] + (xbar2[j] - xf) * m->inv_tau2; /* bracket of (15), rad/s2 | m/s2 */
+            x2f[j] = xbar2[j] + (xf - xbar2[j]) * m->decay;        /* (11) over T, xbar2 held */
+        }
+        initialised = fmi2True;
+    }
+    /* (15) of the last sample, the one the outputs hold (the earlier ones' efforts would be
+     * overwritten unseen) */
+    psm_computed_torque(&m->nominal, m->tool_offset, m->q, m->qd, a, m->f_e, tau);
     if (psm_check_effort(comp, t, tau) != fmi2OK) return fmi2Error;
-    memcpy(m->x2f, x2f_next, sizeof m->x2f);
+    memcpy(m->x2f, x2f, sizeof m->x2f);
     m->initialised = fmi2True;
+    m->next_sample += n;
     memcpy(m->tau, tau, sizeof m->tau);
     memcpy(m->k1, k1, sizeof m->k1);
     memcpy(m->k2, k2, sizeof m->k2);

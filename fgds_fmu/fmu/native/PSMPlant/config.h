@@ -1,15 +1,17 @@
 /* PSMPlant: the "true" da Vinci PSM joints 1-3 of fgds_fmu/model/plant.py as an FMI 2.0
  * co-simulation FMU. Configuration read by the shared layer (src/fmu_model.h) and by
  * fgds_fmu/fmu/build.py, which parses the #defines below and the rows of MODEL_VARIABLES
- * to write modelDescription.xml: keep one row per line and literal numbers only. */
+ * to write modelDescription.xml: keep one row per line, with literal numbers or the names of
+ * generated derived.h constants (build.py, derived_constants). */
 #ifndef PSMPLANT_CONFIG_H
 #define PSMPLANT_CONFIG_H
 
+#include "derived.h"
 #include "fmi2TypesPlatform.h"
 #include "psm_rigid_body.h"
 
 #define MODEL_IDENTIFIER "PSMPlant"
-#define MODEL_DESCRIPTION "da Vinci PSM joints 1-3 (yaw, pitch, insertion): rigid body with counterweight, friction, springs, end stops, effort saturation, disturbance; RK4 with substeps sub-steps per communication step, efforts held over the step"
+#define MODEL_DESCRIPTION "da Vinci PSM joints 1-3 (yaw, pitch, insertion): rigid body with counterweight, friction, springs, end stops, effort saturation, disturbance; fixed-step RK4, the parameter substeps sub-steps per communication step, efforts held over the step. The start values run the default scenario of fgds_fmu (q0 = the reference trajectory at t = 0, at rest; PlantParams defaults)"
 #define DEFAULT_STOP_TIME 10.0
 #define DEFAULT_STEP_SIZE 0.001
 /* Direct feedthrough for ModelStructure/Outputs; every other output depends on the state
@@ -73,7 +75,8 @@ typedef struct {
 /* X(type, field, name, causality, variability, unit, start, min, max, description).
  * Value reference = row index. Start values are the Python defaults: parameters.py,
  * PlantParams (plant.py) and kinematics.py (EFFORT_MAX, TOOL_OFFSET_DEFAULT); q0 is the
- * dVRK homing posture, insertion 12 cm (dvrk_psm.md §1). NOMIN/NOMAX: unbounded. Strict
+ * default scenario's start (scenario.py: the reference at t = 0), derived.h's SCENARIO_Q0_*,
+ * so a tool that ignores an SSP's parameter bindings still runs it. NOMIN/NOMAX: unbounded. Strict
  * bounds (> 0) are checked in model_validate. Output starts are unused (initial=calculated). */
 #define MODEL_VARIABLES(X) \
     X(Real, tau[0], "tau[1]", input, continuous, "N.m", 0.0, NOMIN, NOMAX, "commanded effort, yaw (saturated to effort_max[1])") \
@@ -98,9 +101,9 @@ typedef struct {
     X(Real, tau_applied[0], "tau_applied[1]", output, continuous, "N.m", 0.0, NOMIN, NOMAX, "effort delivered by the actuator after saturation, yaw") \
     X(Real, tau_applied[1], "tau_applied[2]", output, continuous, "N.m", 0.0, NOMIN, NOMAX, "effort delivered by the actuator after saturation, pitch") \
     X(Real, tau_applied[2], "tau_applied[3]", output, continuous, "N", 0.0, NOMIN, NOMAX, "effort delivered by the actuator after saturation, insertion") \
-    X(Real, q0[0], "q0[1]", parameter, fixed, "rad", 0.0, NOMIN, NOMAX, "initial position, yaw") \
-    X(Real, q0[1], "q0[2]", parameter, fixed, "rad", 0.0, NOMIN, NOMAX, "initial position, pitch") \
-    X(Real, q0[2], "q0[3]", parameter, fixed, "m", 0.12, NOMIN, NOMAX, "initial position, insertion") \
+    X(Real, q0[0], "q0[1]", parameter, fixed, "rad", SCENARIO_Q0_1, NOMIN, NOMAX, "initial position, yaw (default: the default scenario's reference at t = 0)") \
+    X(Real, q0[1], "q0[2]", parameter, fixed, "rad", SCENARIO_Q0_2, NOMIN, NOMAX, "initial position, pitch (default: the default scenario's reference at t = 0)") \
+    X(Real, q0[2], "q0[3]", parameter, fixed, "m", SCENARIO_Q0_3, NOMIN, NOMAX, "initial position, insertion (default: the default scenario's reference at t = 0)") \
     X(Real, qd0[0], "qd0[1]", parameter, fixed, "rad/s", 0.0, NOMIN, NOMAX, "initial velocity, yaw") \
     X(Real, qd0[1], "qd0[2]", parameter, fixed, "rad/s", 0.0, NOMIN, NOMAX, "initial velocity, pitch") \
     X(Real, qd0[2], "qd0[3]", parameter, fixed, "m/s", 0.0, NOMIN, NOMAX, "initial velocity, insertion") \

@@ -1,6 +1,7 @@
 /* Shared part of the native controller FMUs, see psm_controller.h. */
 #include <math.h>
 
+#include "derived.h"
 #include "psm_controller.h"
 #include "psm_kinematics.h"
 
@@ -49,13 +50,12 @@ fmi2Status psm_check_positive(ModelInstance *comp, const char *name, const doubl
     return fmi2OK;
 }
 
-fmi2Status psm_check_period(ModelInstance *comp, double t, double h, double period) {
-    if (fabs(h - period) <= 1e-9 * period) return fmi2OK;
-    fmu_log(comp, fmi2Error,
-            "fmi2DoStep: communicationStepSize = %.17g s at t = %.17g s differs from the parameter period = %.17g s "
-            "(the law is discretised for it)",
-            h, t, period);
-    return fmi2Error;
+long long psm_samples_in_step(double t0, double period, long long next_sample, double t, double h) {
+    const double end = t + h;
+    const double limit = end - SAMPLE_RTOL * fmax(period, fabs(end));
+    long long n = 0;
+    while (t0 + (double)(next_sample + n) * period < limit) n++;
+    return n;
 }
 
 fmi2Status psm_check_effort(ModelInstance *comp, double t, const double tau[3]) {

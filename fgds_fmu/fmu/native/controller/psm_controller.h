@@ -1,6 +1,6 @@
 /* What the native controller FMUs (FGDSControllerNative, CTMControllerNative) share: the
- * controllers' nominal model, the computed-torque map both laws end in, and the checks of a
- * sampled step. Compiled into each controller FMU against its own config.h, like the FMI
+ * controllers' nominal model, the computed-torque map both laws end in, their sample clock and
+ * the checks of a sampled step. Compiled into each controller FMU against its own config.h, like the FMI
  * layer in src/ (the ModelInstance is used for logging only).
  */
 #ifndef PSM_CONTROLLER_H
@@ -23,9 +23,12 @@ void psm_computed_torque(const PsmRigidBody *rb, double tool_offset, const doubl
  * for n > 1) and fmi2Error. For model_validate, at fmi2ExitInitializationMode. */
 fmi2Status psm_check_positive(ModelInstance *comp, const char *name, const double x[], int n);
 
-/* fmi2OK if the communication step h (s) is the control period (relative 1e-9, as
- * controller_slave.py): the laws are discretised for it. Else logged, fmi2Error. */
-fmi2Status psm_check_period(ModelInstance *comp, double t, double h, double period);
+/* The sample clock (fgds_fmu/fmu/sampling.py, samples_in_step, the same float operations
+ * in the same order): how many sample instants t0 + k*period, k = next_sample,
+ * next_sample + 1, ..., fall in the step [t, t + h). An instant within
+ * SAMPLE_RTOL*max(period, |t + h|) of t + h (derived.h) belongs to the next step, so a
+ * master that accumulates its time still samples once per period. */
+long long psm_samples_in_step(double t0, double period, long long next_sample, double t, double h);
 
 /* fmi2OK if the three efforts are finite, else logged, fmi2Error: a non-finite effort (inputs
  * so large that the dynamics overflow) must not reach the plant. */

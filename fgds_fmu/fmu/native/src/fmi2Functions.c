@@ -325,6 +325,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                     startTime);
     if (toleranceDefined)
         fmu_log(comp, fmi2OK, "fmi2SetupExperiment: tolerance %g ignored (fixed-step integration)", tolerance);
+    comp->state.start_time = startTime;
     comp->state.time = startTime;
     comp->state.last_successful_time = startTime;
     comp->state.stop_time_defined = stopTimeDefined ? fmi2True : fmi2False;

@@ -11,7 +11,9 @@
  *             generate the model description, so there is one source for both.
  *   model.c   the four model_* hooks declared at the end of this file.
  * The build tool generates guid.h (MODEL_GUID, a hash of the model description and the
- * sources), so rebuilding unchanged sources reproduces the same GUID.
+ * sources), so rebuilding unchanged sources reproduces the same GUID, and derived.h: the
+ * constants the C code and the start values take from the Python sources (build.py,
+ * derived_constants), which a MODEL_VARIABLES row may name instead of a literal.
  *
  * The whole FMU state is one POD (ModelState), which makes fmi2Get/SetFMUstate and
  * serialization a memcpy (fmi_tooling.md §6(b)).
@@ -54,6 +56,7 @@ typedef enum {
 /* Everything fmi2GetFMUstate saves. */
 typedef struct {
     Phase phase;
+    double start_time;            /* s, fmi2SetupExperiment's startTime: origin of sample clocks */
     double time;                  /* s, the communication point the FMU is at */
     double last_successful_time;  /* s, for fmi2GetRealStatus(fmi2LastSuccessfulTime) */
     fmi2Boolean stop_time_defined;
@@ -83,7 +86,9 @@ typedef struct {
 
 /* Log through the importer's callback; the category follows the status (fmi2OK ->
  * logEvents, fmi2Warning -> logStatusWarning, ...). Messages in a disabled category are
- * dropped. */
+ * dropped. Only logEvents follows fmi2Instantiate's loggingOn: warnings and errors are
+ * logged from the start (FMI 2.0.4 §2.1.5 keeps loggingOn for debug messages; the Reference
+ * FMUs do the same), until fmi2SetDebugLogging turns their category off. */
 void fmu_log(const ModelInstance *comp, fmi2Status status, const char *format, ...) FMU_PRINTF(3, 4);
 
 /* ---- Hooks implemented by every model (model.c) ------------------------------------- */
