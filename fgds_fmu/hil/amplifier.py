@@ -239,6 +239,7 @@ class EmulatedAmplifier:
         self._time = self._t0 = 0.0         # the plant's own time starts at 0 at _t0
         self._effort = [0.0] * _JOINTS
         self._hold: list[float | None] = [None] * _JOINTS
+        self._plant_behind = False         # plant time left behind while every joint held
         self.counters = AmplifierCounters()
         #: (time, "watchdog" | "safety", channel or 0) of every trip, in order; the board
         #: is the primary one unless ``trips_by_board`` says otherwise
@@ -529,6 +530,15 @@ class EmulatedAmplifier:
             else:
                 self._hold[j] = None
         plant = self._plant
+        if all(h is not None for h in self._hold):
+            # Every joint held by its brake: the state cannot change, so skip the step (a
+            # plant FMU would be re-initialised for the projection at every step) and put
+            # the plant at this time when a brake releases.
+            self._effort, self._plant_behind = [0.0] * _JOINTS, True
+            return
+        if self._plant_behind:
+            plant.set_state(plant.q, plant.qd, t0 - self._t0)
+            self._plant_behind = False
         self._effort = plant.step(effort, t0 - self._t0, t1 - t0)
         if not all(map(math.isfinite, plant.q + plant.qd)):
             raise RuntimeError(f"the plant state became non-finite at t = {t1:.6g} s: "

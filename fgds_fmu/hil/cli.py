@@ -89,7 +89,9 @@ def add_commands(subparsers) -> None:
                                      "JSON-lines file (refuses to overwrite one)")
     a.add_argument("--io-config", help="IO configuration: the project's psm_io.json format or a "
                                        "sawRobotIO1394 JSON file (default: the shipped PSM1)")
-    a.add_argument("--plant", choices=PLANT_KINDS, default="python")
+    a.add_argument("--plant", choices=PLANT_KINDS, default="fmu",
+                   help="fmu: the native PSMPlant.fmu (default, ~100x faster than python, "
+                        "equal to 1e-12); python: fgds_fmu.model.plant")
     a.add_argument("--hold", action="store_true",
                    help="hold the joints (as power-off brakes would) while the amps are off, e.g. while "
                         "waiting for an adapter; the Classic PSM has none, so by default the arm falls")
@@ -101,7 +103,25 @@ def add_commands(subparsers) -> None:
                     "link: the same code on virtual, socketcan, pcan, ... or a UDP socket.")
     _common(d, duration_default=10.0)
     d.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1, ephemeral port)")
-    d.add_argument("--peer", help="UDP HOST:PORT of the amplifier (required on udp)")
+    d.add_argument("--ip", help="udp: the controller box's address, as given to the dVRK host "
+                                "library (-pudp:IP, real default 169.254.0.100); the board "
+                                "answers at IP + board ID, port 1394 (firmware Rev 9)")
+    d.add_argument("--peer", help="udp: HOST:PORT of the board itself, instead of --ip")
+    d.add_argument("--protocol", choices=("srw", "srbw", "bqrw"), default="srw",
+                   help="udp: the host library's protocols: sequential read-write (default), "
+                        "sequential read + broadcast write, broadcast query-read-write (the "
+                        "last two multicast to 224.0.0.100: on a real link, or in a "
+                        "network namespace)")
+    d.add_argument("--assign-ip", action="store_true",
+                   help="udp: first broadcast the box's IP address, as the host library does "
+                        "(a freshly powered FPGA answers no unicast before); needs --ip")
+    d.add_argument("--no-discover", action="store_true",
+                   help="udp: skip the start-up reads (hardware, firmware, board ID)")
+    d.add_argument("--strict-crc", action="store_true",
+                   help="udp: require correct response CRCs (the emulator with crc filled "
+                        "in; real firmware sends zeros)")
+    d.add_argument("--io-config", help="IO configuration (psm_io.json format or a "
+                                       "sawRobotIO1394 JSON file; default: the shipped PSM1)")
     d.add_argument("--controller", choices=_CONTROLLERS, default="fgds")
     d.set_defaults(func=cmd_adapter)
 
@@ -248,10 +268,27 @@ def cmd_adapter(args) -> int:
     from .session import open_adapter
     from .timing import RoundTripMeter
 
+    from .io_config import load_io_config
+
     meter = RoundTripMeter() if args.transport == "udp" else None
+    if args.assign_ip and args.ip is None:
+        raise ValueError("--assign-ip needs --ip (the address to give the boards)")
+    io = load_io_config(args.io_config) if args.io_config else None
     adapter = open_adapter(args.transport, channel=args.channel, bind=args.bind,
-                           peer=args.peer, controller=args.controller, rate=args.rate,
-                           meter=meter)
+                           peer=args.peer, ip=args.ip, controller=args.controller,
+                           rate=args.rate, meter=meter, io_config=io,
+                           eth_protocol=args.protocol, strict_crc=args.strict_crc)
+    if adapter.protocol == "eth" and not args.no_discover:
+        try:
+            found = adapter.discover(assign_ip=args.ip if args.assign_ip else None)
+        except ValueError:
+            adapter.transport.close()
+            raise
+        peer = adapter.transport.peer
+        print(f"fgds adapter: board {found['board']} at {peer[0]}:{peer[1]}: QLA1, firmware "
+              f"Rev {found['firmware_version']}, FPGA V3, bus generation "
+              f"{found['bus_generation']}; protocol {args.protocol}",
+              file=sys.stderr if args.json else sys.stdout, flush=True)
     errors = []
 
     def on_cycle(cycle) -> None:

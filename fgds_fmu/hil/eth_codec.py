@@ -360,6 +360,10 @@ class QlaEthCodec:
         self._read_order = (tuple(ri[(n, 0)] for n in _READ_SCALARS),
                             tuple(tuple(ri[(n, c)] for c in range(1, NUM_CHANNELS + 1))
                                   for n in _READ_PER_CHANNEL))
+        self._natural_read_order = (
+            self._read_order[0] == tuple(range(len(_READ_SCALARS)))
+            and [i for group in self._read_order[1] for i in group]
+            == list(range(len(_READ_SCALARS), lay.read_quadlets)))
         wi = lay.write_index
         self._write_header_index = wi[("WRITE_HEADER", 0)]
         self._write_control_index = wi[("BOARD_CONTROL", 0)]
@@ -449,6 +453,14 @@ class QlaEthCodec:
 
     def pack_realtime_read(self, data: RealtimeRead) -> bytes:
         """The 32 real-time quadlets (128 bytes), as a block response carries them."""
+        if self._natural_read_order:
+            # The Rev 8/9 layout is RealtimeRead's own order: pack it as it is.
+            try:
+                return self._read_struct.pack(data[0], data[1], data[2], data[3], *data[4],
+                                              *data[5], *data[6], *data[7], *data[8],
+                                              *data[9], *data[10])
+            except struct.error as exc:
+                raise ValueError(f"real-time read value out of range: {exc}") from None
         quadlets = [0] * self.layout.read_quadlets
         scalars, per_channel = self._read_order
         for index, value in zip(scalars, data[:len(scalars)]):

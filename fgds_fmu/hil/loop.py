@@ -238,13 +238,20 @@ def serve_amplifier(amplifier: EmulatedAmplifier, period: float, stop: threading
     return schedule
 
 
+#: share of a UDP period kept for the controller step and the write (the rest may be spent
+#: waiting for the read response)
+UDP_CONTROL_SHARE = 0.25
+
+
 def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
                   on_cycle: Callable[[Cycle], None] | None = None) -> dict:
     """The adapter in real time for ``duration`` s; returns its timing statistics.
 
     CAN: each cycle waits for the amplifier's next burst (at most two periods, then the
-    period counts as missed). UDP: a :class:`Periodic` cycle of read request, response
-    (waited for at most half a period), control.
+    period counts as missed). UDP: a :class:`Periodic` cycle of read request, response,
+    control. The response is waited for until ``1 - UDP_CONTROL_SHARE`` of the period has
+    gone, leaving the rest for the controller step and the write: like the host library's
+    blocking read, but never past the next deadline.
     """
     end = time.monotonic() + duration
     starts: list[float] = []
@@ -253,9 +260,10 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
         schedule = Periodic(period)
     while time.monotonic() < end:
         if schedule is not None:
-            schedule.wait()
+            deadline = schedule.wait()
             adapter.open_cycle()
-            adapter.poll(timeout=0.5 * period)
+            adapter.poll(timeout=max(0.0, deadline + (1.0 - UDP_CONTROL_SHARE) * period
+                                     - time.monotonic()))
         else:
             adapter.poll(timeout=2.0 * period)
         starts.append(time.monotonic())

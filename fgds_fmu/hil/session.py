@@ -80,7 +80,8 @@ def can_transport(interface: str, channel) -> CanTransport:
 def udp_transport(peer: str | tuple[str, int] | None, bind: tuple[str, int],
                   side: str) -> UdpTransport:
     if peer is None:
-        raise ValueError(f"--peer HOST:PORT is required for the {side} on UDP")
+        raise ValueError(f"--peer HOST:PORT (or --ip of the controller box) is required for "
+                         f"the {side} on UDP")
     peer = parse_address(peer, "--peer") if isinstance(peer, str) else peer
     try:
         return UdpTransport(peer, bind=bind)
@@ -285,21 +286,36 @@ def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
 
 
 def open_adapter(transport: str, *, channel=None, bind: str | None = None,
-                 peer: str | None = None, controller: str = "fgds", rate: float = 1000.0,
-                 meter: RoundTripMeter | None = None) -> ControllerAdapter:
+                 peer: str | None = None, ip: str | None = None, controller: str = "fgds",
+                 rate: float = 1000.0, meter: RoundTripMeter | None = None,
+                 io_config: PsmIoConfig | None = None, eth_protocol: str = "srw",
+                 strict_crc: bool = False) -> ControllerAdapter:
     """A stand-alone controller adapter on a wall clock (the deployment case); the caller
-    closes its transport."""
+    closes its transport.
+
+    UDP: the board is ``peer`` (HOST:PORT), or -- as the host library finds it -- the
+    controller box's address ``ip`` plus the board ID in the last byte, port 1394
+    (firmware Rev 9). Replies are accepted from that address only.
+    """
     from ..control import make_controller
     from ..trajectory import SinusoidTrajectory
 
+    io = io_config if io_config is not None else load_io_config()
     ctl = make_controller(controller, period=1.0 / rate)
     if transport == "udp":
+        if peer is None and ip is not None:
+            from .fpga_udp import board_address
+            try:
+                peer = (board_address(ip, io.board_id), FPGA_PORT)
+            except ValueError:
+                raise ValueError(f"--ip {ip!r} is not an IPv4 address") from None
         address = parse_address(bind, "--bind") if bind is not None else ("127.0.0.1", 0)
         link = udp_transport(peer, address, "adapter")
     else:
         link = can_transport(transport, channel)
     try:
-        return ControllerAdapter(link, ctl, SinusoidTrajectory(), meter=meter)
+        return ControllerAdapter(link, ctl, SinusoidTrajectory(), meter=meter, io_config=io,
+                                 eth_protocol=eth_protocol, strict_crc=strict_crc)
     except Exception:
         link.close()
         raise

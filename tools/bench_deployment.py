@@ -1,0 +1,129 @@
+"""Timing of a real deployment: the adapter alone in its process against the emulated boards
+in another, side by side with the real dVRK host library doing the same exchange.
+
+    sudo .venv/bin/python tools/bench_deployment.py [--rate 1500] [--seconds 60]
+                                                    [--amp1394-loop PATH] [--rt-priority N]
+
+Both runs use a fresh ``fgds amp --transport udp`` (boards 6 and 7, the native plant) in a
+network namespace holding only loopback (the script re-runs itself under ``unshare -n``;
+the library broadcasts at start-up). First ``fgds adapter --ip 127.0.0.1`` (FGDS on the PSM
+joints, board 6), then -- if ``--amp1394-loop`` names a build of
+``tools/dvrk_host/amp1394_loop.cpp`` (compile it as ``tools/dvrk_host_check.sh`` compiles
+amp1394_check) -- the library's ReadAllBoards/WriteAllBoards loop at the same rate. It
+prints one row each: overruns (cycles ending after the next deadline), the exchange time
+(adapter: read request to response; library: ReadAllBoards + WriteAllBoards) p50/p99,
+feedback losses (20 ms without a sample: the adapter disables), and the ratio of the
+overrun shares. Timings on a shared 2-core machine vary by 2-5x between runs: compare the
+rows of one run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FGDS = [sys.executable, "-m", "fgds_fmu.cli"]
+
+
+def _amp(seconds: float, rt_priority: int | None) -> subprocess.Popen:
+    command = FGDS + ["amp", "--transport", "udp", "--plant", "fmu", "--hold",
+                      "--duration", f"{seconds:g}"]
+    if rt_priority:
+        command += ["--rt-priority", str(rt_priority)]
+    amp = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                           text=True, cwd=ROOT)
+    banner = amp.stdout.readline()
+    if not banner.startswith("fgds amp: emulated FPGA/QLA"):
+        amp.kill()
+        raise SystemExit(f"bench_deployment: fgds amp did not start: {banner.strip()!r}")
+    time.sleep(0.5)
+    return amp
+
+
+def run_adapter(rate: float, seconds: float, rt_priority: int | None) -> dict:
+    amp = _amp(seconds + 5, rt_priority)
+    try:
+        out = subprocess.run(FGDS + ["adapter", "--transport", "udp", "--ip", "127.0.0.1",
+                                     "--rate", f"{rate:g}", "--duration", f"{seconds:g}",
+                                     "--json"],
+                             capture_output=True, text=True, cwd=ROOT, timeout=seconds + 60)
+    finally:
+        amp.kill()
+        amp.wait()
+    if out.returncode:
+        raise SystemExit(f"bench_deployment: fgds adapter failed: {out.stderr.strip()}")
+    d = json.loads(out.stdout)
+    t = d["timing"]
+    return {"side": "fgds adapter", "cycles": t["cycles"],
+            "overrun_percent": t["schedule"]["overrun_percent"],
+            "p50_us": t["latency"]["p50_us"], "p99_us": t["latency"]["p99_us"],
+            "feedback_losses": d["adapter"]["disables"].get("feedback lost", 0),
+            "missed": d["adapter"]["missed"], "end": d["reason"] or "ran to the end"}
+
+
+def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None) -> dict:
+    amp = _amp(seconds + 10, rt_priority)
+    try:
+        # Board 6 alone: the same exchange as the adapter (one read, one write a cycle).
+        out = subprocess.run([loop, "-pudp:127.0.0.1", "-b6", f"-r{rate:g}", f"-t{seconds:g}"],
+                             capture_output=True, text=True, timeout=seconds + 60)
+    finally:
+        amp.kill()
+        amp.wait()
+    if out.returncode:
+        raise SystemExit(f"bench_deployment: {loop} failed: {out.stderr.strip()}")
+    d = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"side": "Amp1394 library", "cycles": d["cycles"],
+            "overrun_percent": d["overrun_percent"], "p50_us": d["exchange_us"]["p50"],
+            "p99_us": d["exchange_us"]["p99"], "feedback_losses": d["feedback_losses"],
+            "missed": d["read_failures"], "end": "ran to the end"}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--rate", type=float, default=1500.0, help="Hz (default 1500, dVRK's)")
+    p.add_argument("--seconds", type=float, default=60.0, help="per side (default 60)")
+    p.add_argument("--amp1394-loop", help="a build of tools/dvrk_host/amp1394_loop.cpp")
+    p.add_argument("--rt-priority", type=int, help="run the emulator under SCHED_FIFO N")
+    p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if not (args.rate > 0 and args.seconds > 0):
+        p.error("--rate and --seconds must be > 0")
+    if args.amp1394_loop and not os.access(args.amp1394_loop, os.X_OK):
+        p.error(f"--amp1394-loop {args.amp1394_loop}: not an executable")
+    if not args.inside:
+        if os.geteuid() != 0 or not shutil.which("unshare"):
+            p.error("needs root and unshare: it runs in a private network namespace")
+        setup = ("ip link set lo up && ip link set lo multicast on && "
+                 "ip route add 224.0.0.0/4 dev lo && exec \"$@\"")
+        command = ["unshare", "-n", "sh", "-c", setup, "sh", sys.executable,
+                   str(Path(__file__).resolve()), "--inside", *(argv if argv is not None
+                                                                   else sys.argv[1:])]
+        return subprocess.call(command)
+    rows = [run_adapter(args.rate, args.seconds, args.rt_priority)]
+    if args.amp1394_loop:
+        rows.append(run_library(args.amp1394_loop, args.rate, args.seconds, args.rt_priority))
+    print(f"deployment timing at {args.rate:g} Hz, {args.seconds:g} s each, emulator "
+          f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'SCHED_OTHER'}")
+    print(f"{'side':<16} {'cycles':>7} {'overruns':>9} {'exchange p50':>13} {'p99':>8} "
+          f"{'missed':>7} {'losses':>7}  end")
+    for r in rows:
+        print(f"{r['side']:<16} {r['cycles']:>7} {r['overrun_percent']:>8.2f}% "
+              f"{r['p50_us']:>10.0f} us {r['p99_us']:>5.0f} us {r['missed']:>7} "
+              f"{r['feedback_losses']:>7}  {r['end']}")
+    if len(rows) == 2 and rows[1]["overrun_percent"] > 0:
+        print(f"overrun ratio adapter / library: "
+              f"{rows[0]['overrun_percent'] / rows[1]['overrun_percent']:.2f}")
+    elif len(rows) == 2:
+        print("overrun ratio adapter / library: library had no overrun")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,133 @@
+// amp1394_loop: the real dVRK host library (jhu-cisst/mechatronics-software, Amp1394) doing
+// the exchange of the project's controller adapter -- read the boards, command every axis,
+// write the boards -- at a fixed rate for a fixed time, timed. It is the reference side of
+// tools/bench_deployment.py; tools/dvrk_host_check.sh shows how it is compiled against a
+// library the user built. No library code is here.
+//
+//   amp1394_loop -pudp:127.0.0.1 [-b6,7] [-r1500] [-t60] [-Psrw|srbw|bqrw]
+//
+// Prints one JSON object: cycles, overruns (cycles whose exchange ended after the next
+// deadline), read and write failures, exchange time (ReadAllBoards + WriteAllBoards)
+// percentiles in us, and feedback losses: runs of failed reads lasting 20 ms or more, the
+// adapter's (and the dVRK's) feedback timeout. Exit 0 if it ran, 1 if no board was found.
+#include "AmpIO.h"
+#include "BasePort.h"
+#include "PortFactory.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+using Clock = std::chrono::steady_clock;
+
+static double percentile(std::vector<double> v, double p) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    size_t i = static_cast<size_t>(p / 100.0 * (v.size() - 1) + 0.5);
+    return v[std::min(i, v.size() - 1)];
+}
+
+int main(int argc, char **argv) {
+    std::string portDescription = "udp:127.0.0.1", protocol = "srw";
+    std::vector<int> ids = {6, 7};
+    double rate = 1500.0, seconds = 60.0;
+    for (int i = 1; i < argc; i++) {
+        if (strncmp(argv[i], "-p", 2) == 0) portDescription = argv[i] + 2;
+        else if (strncmp(argv[i], "-r", 2) == 0) rate = atof(argv[i] + 2);
+        else if (strncmp(argv[i], "-t", 2) == 0) seconds = atof(argv[i] + 2);
+        else if (strncmp(argv[i], "-P", 2) == 0) protocol = argv[i] + 2;
+        else if (strncmp(argv[i], "-b", 2) == 0) {
+            ids.clear();
+            std::stringstream list(argv[i] + 2);
+            std::string item;
+            while (std::getline(list, item, ',')) ids.push_back(atoi(item.c_str()));
+        } else {
+            std::cerr << "usage: amp1394_loop [-pPORT] [-bIDS] [-rHZ] [-tSECONDS] [-Psrw|srbw|bqrw]" << std::endl;
+            return 2;
+        }
+    }
+    BasePort::ProtocolType prot;
+    if (protocol == "srw") prot = BasePort::PROTOCOL_SEQ_RW;
+    else if (protocol == "srbw") prot = BasePort::PROTOCOL_SEQ_R_BC_W;
+    else if (protocol == "bqrw") prot = BasePort::PROTOCOL_BC_QRW;
+    else { std::cerr << "amp1394_loop: error: unknown protocol " << protocol << std::endl; return 2; }
+    if (!(rate > 0) || !(seconds > 0) || ids.empty()) {
+        std::cerr << "amp1394_loop: error: need rate > 0, seconds > 0 and a board" << std::endl;
+        return 2;
+    }
+    std::ostringstream log;
+    BasePort *port = PortFactory(portDescription.c_str(), log);
+    if (!port || !port->IsOK()) {
+        std::cerr << "amp1394_loop: error: no boards found on " << portDescription << std::endl;
+        return 1;
+    }
+    std::vector<AmpIO *> boards;
+    for (int id : ids) {
+        AmpIO *b = new AmpIO(static_cast<unsigned char>(id));
+        port->AddBoard(b);
+        boards.push_back(b);
+    }
+    port->SetProtocol(prot);
+    for (AmpIO *b : boards) {
+        b->WriteWatchdogPeriodInSeconds(0.03);
+        b->WriteSafetyRelay(true);
+        b->WritePowerEnable(true);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+
+    const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / rate));
+    std::vector<double> exchange_us;
+    exchange_us.reserve(static_cast<size_t>(seconds * rate));
+    long overruns = 0, read_failures = 0, write_failures = 0, losses = 0;
+    Clock::time_point failing_since{};
+    bool failing = false, counted = false;
+    auto next = Clock::now() + period;
+    const auto stop = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+    while (Clock::now() < stop) {   // wall-clock time, as the adapter runs
+        auto start = Clock::now();
+        bool read_ok = port->ReadAllBoards();
+        for (AmpIO *b : boards) read_ok = read_ok && b->ValidRead();
+        for (AmpIO *b : boards)
+            for (unsigned int axis = 0; axis < b->GetNumMotors(); axis++) {
+                b->SetAmpEnable(axis, true);
+                b->SetMotorCurrent(axis, 0x8000);
+            }
+        if (!port->WriteAllBoards()) write_failures++;
+        auto end = Clock::now();
+        exchange_us.push_back(std::chrono::duration<double, std::micro>(end - start).count());
+        if (!read_ok) {
+            read_failures++;
+            if (!failing) { failing = true; counted = false; failing_since = start; }
+            if (!counted && end - failing_since >= std::chrono::milliseconds(20)) { losses++; counted = true; }
+        } else {
+            failing = false;
+        }
+        if (end > next) {
+            overruns++;
+            while (next < end) next += period;   // skip missed deadlines, as the adapter does
+        }
+        std::this_thread::sleep_until(next);
+        next += period;
+    }
+    AmpIO::WritePowerEnableAll(port, false);
+    std::cout << "{\"library\": \"Amp1394\", \"protocol\": \"" << protocol << "\", \"rate_hz\": " << rate
+              << ", \"cycles\": " << exchange_us.size() << ", \"overruns\": " << overruns
+              << ", \"overrun_percent\": " << 100.0 * overruns / std::max<size_t>(exchange_us.size(), 1)
+              << ", \"read_failures\": " << read_failures << ", \"write_failures\": " << write_failures
+              << ", \"feedback_losses\": " << losses
+              << ", \"exchange_us\": {\"p50\": " << percentile(exchange_us, 50)
+              << ", \"p99\": " << percentile(exchange_us, 99) << ", \"max\": " << percentile(exchange_us, 100)
+              << "}}" << std::endl;
+    for (AmpIO *b : boards) {
+        port->RemoveBoard(b->GetBoardId());
+        delete b;
+    }
+    delete port;
+    return 0;
+}
