@@ -64,6 +64,9 @@ def add_commands(subparsers) -> None:
                    help="e.g. drop=0.05,dup=0.05,reorder=0.05,corrupt=0.05,blackout=1@0.05")
     h.add_argument("--seed", type=int, default=0, help="fault injection seed (default 0)")
     h.add_argument("--log", help="write the adapter's CAN frames (.log candump, .asc, .blf)")
+    h.add_argument("--protocol", choices=("srw", "srbw", "bqrw"), default="srw",
+                   help="udp: the host library's protocol (srbw and bqrw multicast to "
+                        "224.0.0.100: run them in a network namespace, README)")
     h.set_defaults(func=cmd_hil)
 
     a = subparsers.add_parser(
@@ -133,7 +136,7 @@ def cmd_hil(args) -> int:
 
     with open_session(args.transport, channel=args.channel, mode=args.mode, rate=args.rate,
                       controller=args.controller, plant=args.plant, faults=args.faults,
-                      seed=args.seed, log=args.log) as session:
+                      seed=args.seed, log=args.log, protocol=args.protocol) as session:
         run = session.run(args.duration)
     summary = run.summary()
     summary.update(transport=args.transport, controller=args.controller, plant=args.plant)

@@ -139,7 +139,7 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
                  faults: str | FaultSpec | dict = "", seed: int = 0, log: str | None = None,
                  io_config: PsmIoConfig | None = None, plant_params=None, trajectory=None,
                  q0=None, amplifier_options: dict | None = None,
-                 adapter_options: dict | None = None) -> HilSession:
+                 adapter_options: dict | None = None, protocol: str = "srw") -> HilSession:
     """Amplifier and adapter in this process on ``transport`` ("virtual", "udp" or a
     python-can interface name with ``channel``).
 
@@ -172,7 +172,9 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
     clock = SimClock() if mode == "lockstep" else WallClock()
     closables: list = []
     try:
-        host, amp = _transport_pair(transport, channel, io)
+        if protocol != "srw" and transport != "udp":
+            raise ValueError(f"--protocol {protocol} is a UDP protocol; it needs --transport udp")
+        host, amp = _transport_pair(transport, channel, io, broadcast=protocol != "srw")
         closables += [host, amp]
         if log is not None:
             host = LoggedTransport(host, log)
@@ -191,8 +193,11 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
                                       q0=q0, clock=clock, meter=amp_meter,
                                       **(amplifier_options or {}))
         try:
+            options = dict(adapter_options or {})
+            if transport == "udp":
+                options.setdefault("eth_protocol", protocol)
             adapter = ControllerAdapter(host, ctl, trajectory, io_config=io, clock=clock,
-                                        meter=adapter_meter, **(adapter_options or {}))
+                                        meter=adapter_meter, **options)
         except Exception:
             amplifier.close()
             raise
@@ -204,8 +209,10 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
                       adapter_meter, closables, discover=transport == "udp")
 
 
-def _transport_pair(transport: str, channel, io: PsmIoConfig) -> tuple[Transport, Transport]:
-    """(host side, amplifier side) of one link."""
+def _transport_pair(transport: str, channel, io: PsmIoConfig,
+                    broadcast: bool = False) -> tuple[Transport, Transport]:
+    """(host side, amplifier side) of one link; ``broadcast``: the emulated boards also
+    listen to the multicast group (the broadcast protocols; in a network namespace)."""
     if transport == "udp":
         # The emulated boards at 127.0.0.1 + board ID (firmware Rev 9) on a free port; the
         # adapter talks to its board's address, as to a real FPGA. No broadcast sockets: the
@@ -214,7 +221,7 @@ def _transport_pair(transport: str, channel, io: PsmIoConfig) -> tuple[Transport
 
         board = io.board_id
         port = _free_udp_port(board_address("127.0.0.1", board))
-        amp = fpga_transport(io, "127.0.0.1", {}, port=port, broadcast=False)
+        amp = fpga_transport(io, "127.0.0.1", {}, port=port, broadcast=broadcast)
         try:
             host = udp_transport((board_address("127.0.0.1", board), port), ("127.0.0.1", 0),
                                  "adapter")
