@@ -64,6 +64,8 @@ def add_commands(subparsers) -> None:
                    help="e.g. drop=0.05,dup=0.05,reorder=0.05,corrupt=0.05,blackout=1@0.05")
     h.add_argument("--seed", type=int, default=0, help="fault injection seed (default 0)")
     h.add_argument("--log", help="write the adapter's CAN frames (.log candump, .asc, .blf)")
+    h.add_argument("--io-config", help="IO configuration (psm_io.json format or a "
+                                       "sawRobotIO1394 JSON file; default psm_io.json)")
     h.add_argument("--protocol", choices=("srw", "srbw", "bqrw"), default="srw",
                    help="udp: the host library's protocol (srbw and bqrw multicast to "
                         "224.0.0.100: run them in a network namespace, README)")
@@ -132,11 +134,16 @@ def add_commands(subparsers) -> None:
 # --- hil --------------------------------------------------------------------------------
 
 def cmd_hil(args) -> int:
+    from .io_config import load_io_config
     from .session import open_session
 
+    io = load_io_config(args.io_config) if args.io_config else None
+    for note in getattr(io, "notes", ()):
+        print(f"fgds hil: io config: {note}", file=sys.stderr)
     with open_session(args.transport, channel=args.channel, mode=args.mode, rate=args.rate,
                       controller=args.controller, plant=args.plant, faults=args.faults,
-                      seed=args.seed, log=args.log, protocol=args.protocol) as session:
+                      seed=args.seed, log=args.log, protocol=args.protocol,
+                      io_config=io) as session:
         run = session.run(args.duration)
     summary = run.summary()
     summary.update(transport=args.transport, controller=args.controller, plant=args.plant)
