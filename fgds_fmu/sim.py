@@ -101,7 +101,9 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
 
     ``q0``/``qd0``: initial plant state (default: the reference at t = 0, at rest).
     ``f_e``: constant interaction force at the tip (N), seen by plant and controller.
-    A non-finite plant state stops the run with a ValueError naming the time.
+    A non-finite plant state stops the run with a ValueError naming the time. An
+    interruption (KeyboardInterrupt, or a subclass raised by a signal handler) propagates
+    with the periods completed so far as a SimResult in the exception's ``partial``.
     """
     if not (math.isfinite(duration) and duration > 0 and math.isfinite(period) and period > 0):
         raise ValueError(f"duration and period must be finite and > 0, got {duration!r}, {period!r}")
@@ -123,6 +125,16 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
         diag_names.append((key, size))
         cols += [f"{key}[{i + 1}]" for i in range(size)] if size > 1 else [key]
     rows = []
+    try:
+        _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names, rows)
+    except KeyboardInterrupt as exc:
+        exc.partial = _result(rows, cols, controller, plant, period)
+        raise
+    return _result(rows, cols, controller, plant, period)
+
+
+def _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names, rows) -> None:
+    """The loop of :func:`simulate`: appends one row (a list) per period to ``rows``."""
     for k in range(n):
         t = k * period
         q_ref, qd_ref, qdd_ref = trajectory.sample(t)
@@ -144,7 +156,11 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
         if not math.isfinite(float(q_next.sum() + qd_next.sum())):
             raise ValueError(f"plant state became non-finite at t = {t + period:.6g} s")
         q, qd = q_next, qd_next
-    out = np.array(rows)
+
+
+def _result(rows, cols, controller, plant, period) -> SimResult:
+    n = len(rows)
+    out = np.array(rows, dtype=float).reshape(n, len(cols))
     data = np.zeros(n, dtype=[(c, float) for c in cols])
     for i, c in enumerate(cols):
         data[c] = out[:, i]

@@ -14,10 +14,13 @@ import numpy as np
 
 from ..model.kinematics import tip_position_fast
 from ..model.plant import PlantParams
+from ..resources import fmu_dir
 from ..sim import BASE_FIELDS, DIAGNOSTIC_UNITS, SimResult
 from .master import CoSimError, CoSimulation
 
-FMU_DIR = Path(__file__).resolve().parents[2] / "fmus"
+#: The shipped FMUs and SSPs: fmus/ of a checkout, or the installed package's copy
+#: (:func:`fgds_fmu.resources.fmu_dir`).
+FMU_DIR = fmu_dir()
 CONTROLLER_FMUS = {"fgds": "FGDSController.fmu", "ctm": "CTMController.fmu", "pid": "PIDController.fmu"}
 DIAGNOSTICS = ("K1", "K2", "S1", "S2")  # recorded when the controller FMU has them
 #: PlantParams fields with a scalar FMU parameter of the same name.

@@ -13,14 +13,26 @@ fmpy's raw ctypes calls, so the master adds a few µs per FMU and step.
 
 Row k of the result holds, for each recorded variable, its value on [t_k, t_k + h): an
 output without feedthrough is read before its component steps, one with feedthrough after.
+
+FMU and SSP files are untrusted input: an archive that is not one, a missing or damaged
+model description and a shared library that cannot be loaded (a truncated ``.so`` kills the
+process that maps it with SIGBUS) are all reported as :class:`CoSimError` before anything is
+loaded into this process (:func:`check_binary`).
 """
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import itertools
 import math
 import shutil
+import signal
+import struct
+import subprocess
+import sys
 import tempfile
+import zipfile
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,6 +67,172 @@ def _unit_of(var) -> str:
     return getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None) else "") or ""
 
 
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _check_archive(path: Path, member: str, kind: str) -> None:
+    """``path`` is a sound zip archive with ``member`` (CRC of every member checked), else CoSimError."""
+    if not path.exists():
+        raise CoSimError(f"no {kind} file at {path}")
+    if path.is_dir():
+        raise CoSimError(f"{path} is a folder, not an {kind} file")
+    if not zipfile.is_zipfile(path):
+        raise CoSimError(f"{path} is not an {kind} file: not a zip archive (truncated or damaged?)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            if member not in names:
+                hint = ""
+                if kind == "SSP" and "modelDescription.xml" in names:
+                    hint = " (it is an FMU: give it as --controller or --plant)"
+                elif kind == "FMU" and "SystemStructure.ssd" in names:
+                    hint = " (it is an SSP: give it as --ssp)"
+                raise CoSimError(f"{path} is not an {kind} file: it has no {member}{hint}")
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError) as exc:
+        raise CoSimError(f"{path} is not an {kind} file: {_one_line(exc)}") from None
+    if bad is not None:
+        raise CoSimError(f"{path} is a damaged {kind} file: {bad} fails its CRC check")
+
+
+@contextmanager
+def _deferred_signals():
+    """SIGINT and SIGTERM held back to the end of the current step while FMUs run.
+
+    A pythonfmu FMU runs its Python code in this interpreter, so a handler that raises
+    (Ctrl-C's KeyboardInterrupt) would raise inside the FMU, which then dies with a Fatal
+    status. Inside this context (main thread only) those signals are recorded in the
+    yielded list, and :func:`_deliver` calls the original handler between steps, so the
+    interruption surfaces in the master with every completed step intact."""
+    import threading
+
+    pending: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(sig)
+        if callable(handler):  # a Python handler (default_int_handler, or the application's)
+            previous[sig] = handler
+            signal.signal(sig, lambda signum, frame: pending.append((signum, previous[signum])))
+    try:
+        yield pending
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if pending:  # arrived after the last step: deliver it now
+        _deliver(pending)
+
+
+def _deliver(pending: list) -> None:
+    """Call the original handlers of the signals recorded in ``pending`` (may raise)."""
+    while pending:
+        signum, handler = pending.pop(0)
+        handler(signum, None)
+
+
+def library_path(unzipdir, model_identifier: str) -> Path:
+    """The shared library fmpy loads for this platform from an extracted FMU."""
+    from fmpy import platform, sharedLibraryExtension
+
+    return Path(unzipdir) / "binaries" / platform / (model_identifier + sharedLibraryExtension)
+
+
+_PT_LOAD, _PT_DYNAMIC, _ET_DYN = 1, 2, 3
+
+
+def elf_problem(data: bytes) -> str | None:
+    """What makes ``data`` unloadable as an ELF shared library of this process (not ELF,
+    another word size, not a shared object, headers or segments past the end of the file,
+    as in a truncated copy), or None when its headers are consistent."""
+    size = len(data)
+    if data[:4] != b"\x7fELF":
+        return "not an ELF shared library"
+    if size < 52 or data[4] not in (1, 2) or data[5] not in (1, 2):
+        return "damaged ELF header"
+    bits = 64 if data[4] == 2 else 32
+    if bits != struct.calcsize("P") * 8:
+        return f"a {bits}-bit library, this Python is {struct.calcsize('P') * 8}-bit"
+    end = "<" if data[5] == 1 else ">"
+    head = end + ("HHIQQQIHHHHHH" if bits == 64 else "HHIIIIIHHHHHH")
+    if size < 16 + struct.calcsize(head):
+        return f"truncated: {size} bytes, shorter than its ELF header"
+    (e_type, _, _, _, phoff, shoff, _, _, phentsize, phnum, shentsize, shnum, _) = struct.unpack_from(head, data, 16)
+    if e_type != _ET_DYN:
+        return f"not a shared object (ELF type {e_type})"
+    ph = end + ("IIQQQQQQ" if bits == 64 else "IIIIIIII")
+    if phnum == 0 or phentsize < struct.calcsize(ph):
+        return "damaged ELF header (no program headers)"
+    need = phoff + phnum * phentsize
+    for i in range(phnum):
+        off = phoff + i * phentsize
+        if off + phentsize > size:
+            break
+        fields = struct.unpack_from(ph, data, off)
+        p_type, p_offset, p_filesz = ((fields[0], fields[2], fields[5]) if bits == 64
+                                      else (fields[0], fields[1], fields[4]))
+        if p_type in (_PT_LOAD, _PT_DYNAMIC):
+            need = max(need, p_offset + p_filesz)
+    if shoff:
+        need = max(need, shoff + shnum * shentsize)
+    if need > size:
+        return f"truncated: {size} bytes, its ELF headers need {need}"
+    return None
+
+
+_PROBE = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
+#: sha256 of a library → None (loads) or why it does not; one probe per library and process.
+_PROBED: dict[str, str | None] = {}
+
+
+def _probe(path: Path) -> str | None:
+    """Load ``path`` in a child Python: whatever the library does on loading (a crash, a
+    missing dependency) happens there, not here. Skipped (None) in an embedded interpreter
+    without a Python executable to start."""
+    if not sys.executable:
+        return None
+    try:
+        p = subprocess.run([sys.executable, "-I", "-S", "-c", _PROBE, str(path)], cwd=path.parent,
+                           capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"could not be test-loaded: {_one_line(exc)}"
+    if p.returncode == 0:
+        return None
+    if p.returncode < 0:
+        try:
+            sig = signal.Signals(-p.returncode).name
+        except ValueError:
+            sig = f"signal {-p.returncode}"
+        return f"loading it kills the process ({sig}): the library is damaged"
+    lines = [ln for ln in p.stderr.strip().splitlines() if ln.strip()]
+    return f"cannot be loaded: {lines[-1] if lines else f'exit status {p.returncode}'}"
+
+
+def check_binary(path, fmu_name: str = "") -> None:
+    """Raise CoSimError unless the FMU's shared library at ``path`` can be loaded safely:
+    its ELF headers must fit the file (Linux), and it must load in a child process (once
+    per distinct library and process), so a damaged binary cannot take this process down."""
+    path = Path(path)
+    where = f"{fmu_name}: " if fmu_name else ""
+    rel = "/".join(path.parts[-3:])
+    if not path.is_file():
+        have = sorted(p.name for p in path.parent.parent.iterdir()) if path.parent.parent.is_dir() else []
+        raise CoSimError(f"{where}no binary {rel} for this platform"
+                         + (f" (it has binaries for {', '.join(have)})" if have else " (it has no binaries)"))
+    data = path.read_bytes()
+    problem = elf_problem(data) if sys.platform.startswith("linux") else None
+    if problem is None:
+        key = hashlib.sha256(data).hexdigest()
+        if key not in _PROBED:
+            _PROBED[key] = _probe(path)
+        problem = _PROBED[key]
+    if problem is not None:
+        raise CoSimError(f"{where}shared library {rel}: {problem}")
+
+
 class CoSimulation:
     """Load FMUs, connect them by variable name, step them at a fixed step, record outputs.
 
@@ -76,7 +254,12 @@ class CoSimulation:
         (``record="none"``). The extracted files live until :meth:`close`."""
         from .ssp import read_ssp
 
-        system = read_ssp(path)
+        path = Path(path)
+        _check_archive(path, "SystemStructure.ssd", "SSP")
+        try:
+            system = read_ssp(path)
+        except Exception as exc:  # noqa: BLE001 - fmpy/lxml/zipfile raise many kinds on bad files
+            raise CoSimError(f"{path}: not a valid SSP file: {_one_line(exc)}") from None
         sim = cls()
         sim._ssp = system
         try:
@@ -86,6 +269,10 @@ class CoSimulation:
                 sim.connect(f"{se}.{sc}", f"{ee}.{ec}")
             if record == "connected":
                 sim.record_connected()
+        except CoSimError as exc:
+            system.close()
+            # Name the FMU inside the SSP, not the temporary folder it was extracted to.
+            raise CoSimError(str(exc).replace(str(system.workdir) + "/", f"{path.name}:")) from None
         except Exception:
             system.close()
             raise
@@ -99,7 +286,13 @@ class CoSimulation:
         path = Path(path)
         if not path.is_file():
             raise CoSimError(f"component {name!r}: no FMU at {path}")
-        md = read_model_description(str(path), validate=False)
+        try:
+            _check_archive(path, "modelDescription.xml", "FMU")
+            md = read_model_description(str(path), validate=False)
+        except CoSimError as exc:
+            raise CoSimError(f"component {name!r}: {exc}") from None
+        except Exception as exc:  # noqa: BLE001 - fmpy/lxml raise many kinds on a bad description
+            raise CoSimError(f"component {name!r}: {path} is not a valid FMU: {_one_line(exc)}") from None
         if md.coSimulation is None:
             raise CoSimError(f"component {name!r}: {path} is not a co-simulation FMU")
         comp = _Component(name, path, dict(parameters or {}), md=md)
@@ -174,6 +367,7 @@ class CoSimulation:
     # -- run ----------------------------------------------------------------------------
     def _instantiate(self, comp: _Component, t0: float) -> None:
         comp.unzipdir = extract(str(comp.path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_{comp.name}_"))
+        check_binary(library_path(comp.unzipdir, comp.md.coSimulation.modelIdentifier), comp.path.name)
         comp.slave = open_slave(comp.md, comp.unzipdir, comp.name, comp.log)
         comp.slave.setupExperiment(startTime=t0)
         set_start_values(comp.slave, comp.variables, comp.parameters)
@@ -194,17 +388,23 @@ class CoSimulation:
             raise CoSimError("stop_time - start_time is shorter than one step")
         order = self.step_order()
         try:
-            for name in order:
-                try:
-                    self._instantiate(self.components[name], start_time)
-                except Exception as exc:  # fmpy raises plain Exception on a bad status
-                    raise CoSimError(f"component {name!r} failed to initialise: {exc} "
-                                     f"({self._errors(self.components[name])})") from None
-            return self._loop(order, n, step, start_time)
+            with _deferred_signals() as pending:
+                return self._start_and_loop(order, n, step, start_time, pending)
         finally:
             self.close()
 
-    def _loop(self, order, n, h, t0) -> SimResult:
+    def _start_and_loop(self, order, n, step, start_time, pending) -> SimResult:
+        for name in order:
+            try:
+                self._instantiate(self.components[name], start_time)
+            except CoSimError:
+                raise
+            except Exception as exc:  # fmpy raises plain Exception on a bad status
+                raise CoSimError(f"component {name!r} failed to initialise: {exc} "
+                                 f"({self._errors(self.components[name])})") from None
+        return self._loop(order, n, step, start_time, pending)
+
+    def _loop(self, order, n, h, t0, pending=()) -> SimResult:
         # Every connected or recorded output has a slot in one value buffer, the outputs of
         # a component side by side, so fmi2GetReal writes straight into the buffer; inputs
         # are gathered into a per-component array. Pointers are made once: ctypes'
@@ -241,24 +441,38 @@ class CoSimulation:
         # values at t_k) and at its end (feedthrough outputs computed in the step).
         pre = np.empty((n, len(slots)))
         post = np.empty((n, len(slots)))
-        for k in range(n):
-            t = t0 + k * h
-            pre[k] = values
-            for (name, c, set_real, do_step, get_real, in_vrs, n_in, in_src, in_buf, in_ptr,
-                 out_vrs, n_out, out_ptr) in plan:
-                if n_in:
-                    np.take(values, in_src, out=in_buf)
-                    status = set_real(c, in_vrs, n_in, in_ptr)
+        done = 0  # steps completed
+        try:
+            for k in range(n):
+                t = t0 + k * h
+                pre[k] = values
+                for (name, c, set_real, do_step, get_real, in_vrs, n_in, in_src, in_buf, in_ptr,
+                     out_vrs, n_out, out_ptr) in plan:
+                    if n_in:
+                        np.take(values, in_src, out=in_buf)
+                        status = set_real(c, in_vrs, n_in, in_ptr)
+                        if status > 1:
+                            self._fail(name, "fmi2SetReal", t, status)
+                    status = do_step(c, t, h, 1)
                     if status > 1:
-                        self._fail(name, "fmi2SetReal", t, status)
-                status = do_step(c, t, h, 1)
-                if status > 1:
-                    self._fail(name, "fmi2DoStep", t, status)
-                if n_out:
-                    status = get_real(c, out_vrs, n_out, out_ptr)
-                    if status > 1:
-                        self._fail(name, "fmi2GetReal", t, status)
-            post[k] = values
+                        self._fail(name, "fmi2DoStep", t, status)
+                    if n_out:
+                        status = get_real(c, out_vrs, n_out, out_ptr)
+                        if status > 1:
+                            self._fail(name, "fmi2GetReal", t, status)
+                post[k] = values
+                done = k + 1
+                if pending:  # a signal arrived during the step: its handler runs now, between steps
+                    _deliver(pending)
+        except KeyboardInterrupt as exc:
+            # Interrupted (Ctrl-C, or a signal handler raising a KeyboardInterrupt): the
+            # steps completed so far, for the caller to report and write.
+            exc.partial = self._result(order, pre[:done], post[:done], slots, h, t0)
+            raise
+        return self._result(order, pre, post, slots, h, t0)
+
+    def _result(self, order, pre, post, slots, h, t0) -> SimResult:
+        n = len(pre)
         names = ["time"] + [f"{c}.{v}" for c, v in self.recorded]
         data = np.zeros(n, dtype=[(nm, float) for nm in names])
         data["time"] = t0 + np.arange(n) * h

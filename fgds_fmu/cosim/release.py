@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..fmu.build import build_native_fmu
 from ..fmu.controller_build import MODEL_NAMES, build_controller_fmu
+from ..resources import checkout_dir
 from ..trajectory import SinusoidTrajectory
 from .closed_loop import CONTROLLER_FMUS, FMU_DIR, psm_system
 from .ssp import SspComponent, write_ssp
@@ -45,8 +46,14 @@ def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
 
 
 def build_all(out_dir=None) -> list[Path]:
-    """Rebuild every FMU and SSP into ``out_dir`` (default: fmus/); returns the paths written."""
-    out = Path(out_dir) if out_dir is not None else FMU_DIR
+    """Rebuild every FMU and SSP into ``out_dir`` (default: fmus/ of the source checkout; an
+    installed package has none, so it needs ``out_dir``); returns the paths written."""
+    if out_dir is None:
+        out_dir = checkout_dir("fmus")
+        if out_dir is None:
+            raise ValueError("not running from a source checkout: give an output folder (--out-dir); "
+                             "the FMUs of an installed fgds-fmu are read-only package data")
+    out = Path(out_dir)
     paths = [build_native_fmu(model, out) for model in ("PSMPlant", "Trajectory", *NATIVE_CONTROLLERS)]
     paths += [build_controller_fmu(law, out) for law in MODEL_NAMES]
     paths += [build_ssp(out / name, law, out) for name, law in SYSTEMS.items()]

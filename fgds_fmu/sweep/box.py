@@ -18,13 +18,10 @@ import hashlib
 import math
 from dataclasses import dataclass
 
-from ..model import PlantParams
-from ..trajectory import SinusoidTrajectory
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib
+# Nothing heavy at import time (``fgds sweep --help`` lists the factors and the default box):
+# the model and the trajectory (numpy, pinocchio) are imported by the functions that check
+# a box, and PLANT_FACTORS, BASE_TRAJECTORY and DEFAULT_BOX are made on first use
+# (module ``__getattr__`` below).
 
 
 @dataclass(frozen=True)
@@ -59,17 +56,30 @@ FACTORS: tuple[Factor, ...] = (
     Factor("trajectory_frequency_scale", "1", 1.0, 0.0, 5.0, "sinusoid frequencies (0.2, 0.25, 0.2 Hz) ×"),
 )
 FACTOR_BY_NAME = {f.name: f for f in FACTORS}
-#: The factors that are PlantParams fields (same names).
-PLANT_FACTORS = tuple(f.name for f in FACTORS if f.name in PlantParams.__dataclass_fields__)
-#: The reference every sampled trajectory scales: the paper scenario's sinusoid.
-BASE_TRAJECTORY = SinusoidTrajectory()
 #: initial_offset is in mrad (joints 1, 2) and mm (joint 3): × this to get rad, rad, m.
 OFFSET_TO_SI = 1e-3
 
 
-def sampled_trajectory(amplitude_scale: float, frequency_scale: float) -> SinusoidTrajectory:
-    """The base sinusoid with amplitudes and frequencies scaled (raises ValueError beyond the dVRK limits)."""
-    b = BASE_TRAJECTORY
+def _plant_factors() -> tuple[str, ...]:
+    """PLANT_FACTORS: the factors that are PlantParams fields (same names)."""
+    from ..model import PlantParams
+
+    return tuple(f.name for f in FACTORS if f.name in PlantParams.__dataclass_fields__)
+
+
+def _base_trajectory():
+    """BASE_TRAJECTORY: the reference every sampled trajectory scales, the paper scenario's sinusoid."""
+    from ..trajectory import SinusoidTrajectory
+
+    return SinusoidTrajectory()
+
+
+def sampled_trajectory(amplitude_scale: float, frequency_scale: float):
+    """The base sinusoid (a :class:`~fgds_fmu.trajectory.SinusoidTrajectory`) with amplitudes
+    and frequencies scaled (raises ValueError beyond the dVRK limits)."""
+    from ..trajectory import SinusoidTrajectory
+
+    b = _lazy("BASE_TRAJECTORY")
     return SinusoidTrajectory(center=b.center, phase=b.phase,
                               amplitude=tuple(a * amplitude_scale for a in b.amplitude),
                               frequency=tuple(f * frequency_scale for f in b.frequency))
@@ -129,13 +139,25 @@ def _check_reachable(box: Box) -> None:
         raise ValueError(f"box: trajectory_amplitude_scale up to {a_hi:g} with trajectory_frequency_scale "
                          f"up to {f_hi:g} leaves the dVRK limits: {exc}") from None
     o_lo, o_hi = box.bounds("initial_offset")
+    limits = _lazy("BASE_TRAJECTORY").limits
     for a in (a_lo, a_hi):
         q_ref0 = sampled_trajectory(a, f_hi).sample(0.0)[0]
         for o in (o_lo, o_hi):
             try:
-                BASE_TRAJECTORY.limits.check_position(q_ref0 + o * OFFSET_TO_SI, "initial position")
+                limits.check_position(q_ref0 + o * OFFSET_TO_SI, "initial position")
             except ValueError as exc:
                 raise ValueError(f"box: initial_offset {o:g} with trajectory_amplitude_scale {a:g}: {exc}") from None
+
+
+def _canonical(ranges: dict[str, tuple[float, float]]) -> Box:
+    """The box of ``ranges`` in FACTORS order, factors fixed at nominal dropped; unchecked."""
+    kept = []
+    for f in FACTORS:
+        if f.name in ranges:
+            lo, hi = (float(v) for v in ranges[f.name])
+            if not lo == hi == f.nominal:
+                kept.append((f.name, lo, hi))
+    return Box(tuple(kept))
 
 
 def make_box(ranges: dict[str, tuple[float, float]]) -> Box:
@@ -143,13 +165,7 @@ def make_box(ranges: dict[str, tuple[float, float]]) -> Box:
     that boxes that sample the same distribution have the same :meth:`Box.digest`."""
     for name, (lo, hi) in ranges.items():
         _check_range(name, float(lo), float(hi))
-    kept = []
-    for f in FACTORS:
-        if f.name in ranges:
-            lo, hi = (float(v) for v in ranges[f.name])
-            if not lo == hi == f.nominal:
-                kept.append((f.name, lo, hi))
-    box = Box(tuple(kept))
+    box = _canonical(ranges)
     _check_reachable(box)
     return box
 
@@ -181,6 +197,11 @@ def parse_box(spec: str) -> Box:
 
 def load_box(path) -> Box:
     """A box from a TOML file: ``factor = [min, max]`` or ``factor = value`` per line."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
     with open(path, "rb") as fh:
         try:
             doc = tomllib.load(fh)
@@ -205,7 +226,8 @@ def load_box(path) -> Box:
 #: two either way (mass ±30 %, the Table II grid's range), the full disturbance over a
 #: 4× frequency band, a start up to 5 mrad/mm off the reference and the paper-like
 #: sinusoid at 60-100 % amplitude and ±20 % frequency (inside the dVRK limits everywhere).
-DEFAULT_BOX = make_box({
+#: DEFAULT_BOX = make_box(DEFAULT_RANGES), validated on first use.
+DEFAULT_RANGES = {
     "mass_scale": (0.7, 1.3),
     "friction_scale": (0.5, 2.0),
     "cable_friction_scale": (0.5, 2.0),
@@ -214,8 +236,32 @@ DEFAULT_BOX = make_box({
     "initial_offset": (0.0, 5.0),
     "trajectory_amplitude_scale": (0.6, 1.0),
     "trajectory_frequency_scale": (0.8, 1.2),
-})
+}
 
 
-__all__ = ["BASE_TRAJECTORY", "Box", "DEFAULT_BOX", "FACTORS", "FACTOR_BY_NAME", "Factor", "OFFSET_TO_SI",
-           "PLANT_FACTORS", "load_box", "make_box", "parse_box", "sampled_trajectory"]
+def default_spec() -> str:
+    """DEFAULT_BOX.spec() without building (and so importing) what validates it."""
+    return _canonical(DEFAULT_RANGES).spec()
+
+
+_LAZY = {"PLANT_FACTORS": _plant_factors, "BASE_TRAJECTORY": _base_trajectory,
+         "DEFAULT_BOX": lambda: make_box(DEFAULT_RANGES)}
+
+
+def _lazy(name: str):
+    """The lazily made module constant ``name`` (made once)."""
+    g = globals()
+    if name not in g:
+        g[name] = _LAZY[name]()
+    return g[name]
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return _lazy(name)
+
+
+__all__ = ["BASE_TRAJECTORY", "Box", "DEFAULT_BOX", "DEFAULT_RANGES", "FACTORS", "FACTOR_BY_NAME", "Factor",
+           "OFFSET_TO_SI", "PLANT_FACTORS", "default_spec", "load_box", "make_box", "parse_box",
+           "sampled_trajectory"]

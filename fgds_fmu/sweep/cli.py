@@ -1,13 +1,15 @@
 """The ``fgds sweep`` and ``fgds report`` subcommands, registered by :func:`add_commands` on
 the top-level parser's subparsers. Each command is a few lines over :func:`.execute.sweep`
-and :func:`.report.report`; bad input raises ValueError with a one-line message."""
+and :func:`.report.report`; bad input raises ValueError with a one-line message (a bad
+argument :class:`fgds_fmu.cli.UsageError`, exit 2). Registering imports nothing heavy."""
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
+
+from ..cli import UsageError, check_output_dir, check_output_file, json_dumps
 
 
 def _positive_float(text: str) -> float:
@@ -33,29 +35,70 @@ def _int_at_least(lo: int):
 
 
 def cmd_sweep(args) -> int:
-    from .box import DEFAULT_BOX, load_box, parse_box
-    from .execute import check_controllers, sweep
+    from .box import load_box, parse_box
 
-    box = parse_box(args.box) if args.box else load_box(args.box_file) if args.box_file else DEFAULT_BOX
-    controllers = check_controllers(c.strip() for c in args.controllers.split(",") if c.strip())
+    try:
+        box = parse_box(args.box) if args.box else None
+        from .execute import check_controllers
+
+        controllers = check_controllers(c.strip() for c in args.controllers.split(",") if c.strip())
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.period > args.duration:
+        raise UsageError(f"--period {args.period:g} s is longer than --duration {args.duration:g} s")
+    if box is None:
+        box = load_box(args.box_file) if args.box_file else _default_box()
+    check_output_file(args.out, "--out")
+
+    from .execute import sweep
+
     where = (f"the cluster at {args.scheduler}" if args.scheduler else "this process" if args.workers == 0
              else f"{args.workers or os.cpu_count()} local worker processes")
-    print(f"sweep: {args.samples} samples x {len(controllers)} controllers ({','.join(controllers)}), "
-          f"{args.backend} backend, {args.duration:g} s runs, box {box.digest()}, seed {args.seed}, on {where}",
-          file=sys.stderr)
-    stats = sweep(box, args.samples, args.seed, controllers, args.out, backend=args.backend,
-                  duration=args.duration, period=args.period, workers=args.workers, scheduler=args.scheduler,
-                  batch_size=args.batch_size, force_new=args.force_new, progress=not args.no_progress)
+
+    def announce(stats) -> None:  # once --out is open and locked
+        _backup_note(stats, args.out)
+        print(f"sweep: {args.samples} samples x {len(controllers)} controllers ({','.join(controllers)}), "
+              f"{args.backend} backend, {args.duration:g} s runs, box {box.digest()}, seed {args.seed}, on {where}",
+              file=sys.stderr, flush=True)
+
+    try:
+        stats = sweep(box, args.samples, args.seed, controllers, args.out, backend=args.backend,
+                      duration=args.duration, period=args.period, workers=args.workers, scheduler=args.scheduler,
+                      batch_size=args.batch_size, force_new=args.force_new, progress=not args.no_progress,
+                      on_start=announce)
+    except KeyboardInterrupt as exc:
+        stats = getattr(exc, "stats", None)
+        if stats is not None:
+            print(f"sweep: interrupted: {stats.ran} runs done ({stats.failed} failed) and written to {args.out}, "
+                  f"{stats.skipped} were already there, {stats.planned - stats.ran - stats.skipped} not run; "
+                  "run the same command again to resume", flush=True)
+        raise
     print(f"sweep: {stats.ran} runs done ({stats.failed} failed), {stats.skipped} were already in {args.out}")
     return 0
 
 
+def _default_box():
+    from .box import DEFAULT_BOX
+
+    return DEFAULT_BOX
+
+
+def _backup_note(stats, out) -> None:
+    if stats.backup:
+        print(f"sweep: {out} held another sweep: moved to {stats.backup}", file=sys.stderr, flush=True)
+
+
 def cmd_report(args) -> int:
+    check_output_dir(args.out_dir, "--out-dir")
     from .report import format_text, report
 
     summary, files = report(args.results, args.out_dir)
+    if summary.get("duplicate_rows"):
+        print(f"fgds report: warning: {args.results} repeats {summary['duplicate_rows']} runs (same sample, "
+              "controller and backend; two sweeps wrote it at once?): the first row of each is used",
+              file=sys.stderr)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_dumps(summary))
     else:
         print(format_text(summary, args.results))
         print("wrote " + ", ".join(str(f) for f in files))
@@ -64,14 +107,15 @@ def cmd_report(args) -> int:
 
 def add_commands(subparsers) -> None:
     """Register ``sweep`` and ``report`` on an argparse subparsers object."""
-    from .box import DEFAULT_BOX, FACTORS
+    from .box import FACTORS, default_spec
 
     factors = "; ".join(f"{f.name} [{f.unit}] {f.lo:g}..{f.hi:g} (nominal {f.nominal:g})" for f in FACTORS)
     s = subparsers.add_parser(
         "sweep", help="Monte Carlo sweep of controllers over an uncertainty box",
         description="Run every controller on the same seeded samples of an uncertainty box and append one "
                     "row per run to a CSV; an interrupted sweep resumes where it stopped. "
-                    f"Factors: {factors}. Default box: {DEFAULT_BOX.spec()}.")
+                    f"Factors: {factors}. Default box: {default_spec()}. A results file is locked "
+                    "while a sweep writes it; interrupted (Ctrl-C, SIGTERM), a sweep keeps every finished run.")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--box", metavar="SPEC", help="NAME=MIN:MAX or NAME=VALUE, comma separated; "
                                                 "unnamed factors stay nominal (default: the default box)")
@@ -90,7 +134,8 @@ def add_commands(subparsers) -> None:
     s.add_argument("--batch-size", type=_int_at_least(1), help="runs per task (default: about 1 s of work)")
     s.add_argument("--out", default="results.csv", help="results CSV, appended to (default results.csv)")
     s.add_argument("--force-new", action="store_true",
-                   help="start a new file when --out holds another sweep (the old one is kept as .bak)")
+                   help="start a new file when --out holds another sweep (the old one is kept as <out>.bak, or "
+                        "<out>.bak.2, .bak.3, ...: an earlier backup is never overwritten)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_sweep)
 

@@ -18,7 +18,9 @@ from __future__ import annotations
 import logging
 import math
 import os
+import signal
 import sys
+import threading
 from contextlib import closing, contextmanager
 from dataclasses import dataclass
 
@@ -47,9 +49,11 @@ def default_batch_size(n_runs: int, n_workers: int, steps_per_run: int) -> int:
 
 
 def iter_local(batches):
-    """Run the batches one after the other in this process."""
+    """Run the batches one after the other in this process, yielding each run's row as it
+    finishes (an interruption loses only the run in progress)."""
     for batch in batches:
-        yield run_batch(batch)
+        for spec in batch:
+            yield run_batch([spec])
 
 
 def iter_dask(batches, client):
@@ -97,6 +101,7 @@ class SweepStats:
     failed: int  # of ``ran``, failed
     workers: int  # task slots (worker threads) used; 0 = in-process loop
     batch_size: int
+    backup: str | None = None  # where force_new moved an earlier experiment's file
 
 
 def check_controllers(controllers) -> tuple[str, ...]:
@@ -115,12 +120,16 @@ def check_controllers(controllers) -> tuple[str, ...]:
 def sweep(box: Box, samples: int, seed: int, controllers, out, *, backend: str = "python",
           duration: float = 10.0, period: float = 1e-3, workers: int | None = None,
           scheduler: str | None = None, batch_size: int | None = None, force_new: bool = False,
-          progress: bool = True) -> SweepStats:
+          progress: bool = True, on_start=None) -> SweepStats:
     """Run samples 0..samples−1 of ``box`` for each controller and append the rows to ``out``.
 
     Runs already in ``out`` are skipped (resume). ``workers=0`` runs in this process;
     otherwise on the dask cluster at ``scheduler``, or on a new LocalCluster of
     ``workers`` processes (default: one per core). ``duration`` and ``period`` in s.
+    ``out`` is locked for the whole sweep (:class:`.results.ResultsLocked` if another
+    sweep holds it); ``on_start(stats)``, if given, is called once it is, before any run. An interruption (KeyboardInterrupt, or a subclass of it raised by a
+    signal handler) propagates with the rows finished so far written and the
+    :class:`SweepStats` so far as the exception's ``stats`` attribute.
     """
     controllers = check_controllers(controllers)
     seed = check_seed(seed)
@@ -144,23 +153,85 @@ def sweep(box: Box, samples: int, seed: int, controllers, out, *, backend: str =
                  for i in range(samples) for c in controllers]
         todo = [s for s in specs if s.key() not in done]
         stats = SweepStats(planned=len(specs), skipped=len(specs) - len(todo), ran=0, failed=0, workers=0,
-                           batch_size=0)
+                           batch_size=0, backup=str(writer.backup) if writer.backup else None)
+        if on_start is not None:
+            on_start(stats)
         if not todo:
             return stats
-        with _executor(workers, scheduler) as (n_workers, run):
-            k = batch_size or default_batch_size(len(todo), n_workers or 1, round(duration / period))
-            stats.workers, stats.batch_size = n_workers, k
-            batches = [todo[i:i + k] for i in range(0, len(todo), k)]
-            with tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr) as bar, \
-                    closing(run(batches)) as finished:
-                for rows in finished:
-                    for row in rows:
-                        writer.append(row)
-                    stats.ran += len(rows)
-                    stats.failed += sum(r["failed"] for r in rows)
-                    bar.update(len(rows))
-                    bar.set_postfix(failed=stats.failed, refresh=False)
+        try:
+            _run_todo(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress)
+        except KeyboardInterrupt as exc:
+            exc.stats = stats
+            raise
     return stats
+
+
+def _run_todo(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress) -> None:
+    """Execute ``todo`` in batches, appending each finished batch's rows; updates ``stats``."""
+    guard = _RowGuard()
+    guard.install()
+    try:
+        _run_batches(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress, guard)
+    finally:
+        guard.uninstall()
+
+
+def _run_batches(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress, guard) -> None:
+    with _executor(workers, scheduler) as (n_workers, run):
+        k = batch_size or default_batch_size(len(todo), n_workers or 1, round(duration / period))
+        stats.workers, stats.batch_size = n_workers, k
+        batches = [todo[i:i + k] for i in range(0, len(todo), k)]
+        with tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr) as bar, \
+                closing(run(batches)) as finished:
+            for rows in finished:
+                for row in rows:
+                    with guard:  # an interruption comes between two rows, never inside one
+                        writer.append(row)
+                        stats.ran += 1
+                        stats.failed += bool(row["failed"])
+                bar.update(len(rows))
+                bar.set_postfix(failed=stats.failed, refresh=False)
+
+
+class _RowGuard:
+    """While a row is being appended and counted (``with guard:``), SIGINT and SIGTERM are
+    held back and their handlers run right after it; at any other time (waiting for a
+    batch) they act at once. So an interrupted sweep's file and counts always agree."""
+
+    def __init__(self):
+        self.busy = False
+        self.pending: list = []
+        self._previous = {}
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(sig)
+            if callable(handler):
+                self._previous[sig] = handler
+                signal.signal(sig, self._handle)
+
+    def uninstall(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _handle(self, signum, frame):
+        if self.busy:
+            self.pending.append(signum)
+        else:
+            self._previous[signum](signum, frame)
+
+    def __enter__(self):
+        self.busy = True
+        return self
+
+    def __exit__(self, *exc):
+        self.busy = False
+        while self.pending:
+            signum = self.pending.pop(0)
+            self._previous[signum](signum, None)
 
 
 @contextmanager

@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from .box import FACTOR_BY_NAME, FACTORS
-from .results import EXPERIMENT_FIELDS, read_rows
+from .results import EXPERIMENT_FIELDS, duplicates, read_rows, unique_rows
 
 AXES = "xyz"
 #: (row field, label, display unit, SI → display factor, which end is worst).
@@ -297,12 +297,18 @@ def write_html(summary: dict, figures: list[Path], path, source: str = "") -> No
 def report(results, out_dir) -> tuple[dict, list[Path]]:
     """Summarise ``results`` (a sweep CSV); write the PNGs and ``report.html`` to ``out_dir``.
 
-    Returns the summary and the written files (figures first, the HTML page last)."""
+    Returns the summary and the written files (figures first, the HTML page last). Rows
+    that repeat a run (same sample, controller and backend: a file two sweeps appended to
+    at once) are counted in ``summary["duplicate_rows"]`` and left out, the first of each
+    run kept."""
     rows, truncated = read_rows(results)
     if not rows:
         raise ValueError(f"{results}: no finished runs")
-    summary = summarize(rows)
+    extra = duplicates(rows)
+    summary = summarize(unique_rows(rows) if extra else rows)
     summary["truncated_last_line"] = truncated
+    summary["duplicate_rows"] = len(extra)
+    rows = unique_rows(rows) if extra else rows
     figures = write_figures(rows, summary, out_dir)
     page = Path(out_dir) / "report.html"
     write_html(summary, figures, page, source=str(results))

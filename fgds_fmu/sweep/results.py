@@ -7,7 +7,13 @@
   and :func:`open_for_append` cuts it off before appending.
 * One file holds one experiment: the same seed, box, duration and period in every row
   (the backend may differ, so python and fmu runs of the same samples can sit side by
-  side). Appending a different experiment is refused unless the file is started anew.
+  side). Appending a different experiment is refused unless the file is started anew;
+  the old file is then kept as ``<name>.bak`` (``<name>.bak.2``, ``.bak.3``, ... when
+  that exists: no backup is ever overwritten).
+* One writer at a time: the writer holds an exclusive ``flock`` on the file from before
+  it reads the runs already done until it closes, and a second sweep on the same file
+  fails at once with :class:`ResultsLocked` (two writers would run, and append, the same
+  runs twice). Readers (``fgds report``) take no lock.
 
 Floats are written with ``repr`` (exact round trip), NaN as an empty field, booleans as
 ``True``/``False`` — readable by the csv module, pandas and spreadsheets alike.
@@ -15,6 +21,7 @@ Floats are written with ``repr`` (exact round trip), NaN as an empty field, bool
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import math
 import os
@@ -56,10 +63,12 @@ def format_line(row: dict) -> str:
 HEADER = ",".join(ROW_FIELDS) + "\n"
 
 
-def read_rows(path) -> tuple[list[dict], bool]:
-    """(rows, truncated): the complete rows of a results file as typed dicts, and whether an
-    unfinished last line was ignored. Raises ValueError for a file that is not a results file."""
-    text = Path(path).read_text(encoding="utf-8")
+class ResultsLocked(RuntimeError):
+    """The results file is being written by another sweep."""
+
+
+def parse_rows(text: str, path) -> tuple[list[dict], bool]:
+    """(rows, truncated) of the text of a results file (see :func:`read_rows`)."""
     complete, _, tail = text.rpartition("\n")
     truncated = bool(tail)
     lines = complete.split("\n") if complete else []
@@ -78,18 +87,59 @@ def read_rows(path) -> tuple[list[dict], bool]:
     return rows, truncated
 
 
+def read_rows(path) -> tuple[list[dict], bool]:
+    """(rows, truncated): the complete rows of a results file as typed dicts, and whether an
+    unfinished last line was ignored. Raises ValueError for a file that is not a results file."""
+    raw = Path(path).read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a sweep results file (not UTF-8 text)") from None
+    return parse_rows(text.replace("\r\n", "\n"), path)
+
+
 def row_key(row: dict) -> tuple:
     return tuple(row[f] for f in KEY_FIELDS)
 
 
-class ResultsWriter:
-    """Appends rows to an open results file, one flushed line each."""
+#: What makes two rows the same run for a report: one backend's run of a sample by a controller.
+RUN_FIELDS = ("sample", "controller", "backend")
 
-    def __init__(self, fh):
-        self._fh = fh
+
+def duplicates(rows: list[dict]) -> list[dict]:
+    """The rows whose (sample, controller, backend) an earlier row already has (a file two
+    writers appended to at once, before results files were locked)."""
+    seen, extra = set(), []
+    for r in rows:
+        k = tuple(r[f] for f in RUN_FIELDS)
+        if k in seen:
+            extra.append(r)
+        seen.add(k)
+    return extra
+
+
+def unique_rows(rows: list[dict]) -> list[dict]:
+    """``rows`` without :func:`duplicates` (the first row of each run is kept)."""
+    seen, out = set(), []
+    for r in rows:
+        k = tuple(r[f] for f in RUN_FIELDS)
+        if k not in seen:
+            seen.add(k)
+            out.append(r)
+    return out
+
+
+class ResultsWriter:
+    """Appends rows to an open, locked results file, one flushed line each; closing it
+    releases the lock."""
+
+    def __init__(self, fh, backup: Path | None = None):
+        self._fh = fh  # binary, opened for appending, flock'ed
+        #: Where an earlier experiment in the file was moved to (force_new), else None.
+        self.backup = backup
 
     def append(self, row: dict) -> None:
-        self._fh.write(format_line(row))
+        self._fh.write(format_line(row).encode("utf-8"))
         self._fh.flush()
 
     def close(self) -> None:
@@ -107,30 +157,110 @@ def _describe(exp: dict) -> str:
             f"at {exp['period_s'] * 1e3:g} ms")
 
 
+def _lock(fh, path: Path) -> None:
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise ResultsLocked(f"{path} is being written by another sweep (it holds the file's lock): "
+                            "wait for it to finish, or use another --out") from None
+
+
+def _open_locked(path: Path):
+    """``path`` opened for appending (created if missing) with its lock held. Retries when
+    the file was replaced between opening and locking (a --force-new of another process)."""
+    for _ in range(10):
+        fh = open(path, "a+b")
+        try:
+            _lock(fh, path)
+            if os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino:
+                return fh
+        except BaseException:
+            fh.close()
+            raise
+        fh.close()
+    raise ResultsLocked(f"{path} keeps being replaced by another process")
+
+
+def backup_path(path) -> Path:
+    """The first free name of ``<name>.bak``, ``<name>.bak.2``, ``<name>.bak.3``, ..."""
+    path = Path(path)
+    n = 1
+    while True:
+        candidate = path.with_name(path.name + (".bak" if n == 1 else f".bak.{n}"))
+        if not os.path.lexists(candidate):
+            return candidate
+        n += 1
+
+
+def _move_to_backup(path: Path) -> Path:
+    """Move ``path`` to a new backup name without ever replacing an existing file."""
+    while True:
+        candidate = backup_path(path)
+        try:
+            os.link(path, candidate)  # fails if candidate exists: no overwrite, ever
+        except FileExistsError:
+            continue  # taken meanwhile: next number
+        except OSError:  # no hard links here: reserve the name, then move onto the reservation
+            try:
+                os.close(os.open(candidate, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                continue
+            os.replace(path, candidate)
+            return candidate
+        return candidate
+
+
+def _start_new(path: Path):
+    """A new results file (header only) put at ``path`` atomically, its lock held."""
+    tmp = path.with_name(f".{path.name}.new-{os.getpid()}")
+    fh = open(tmp, "w+b")
+    try:
+        _lock(fh, tmp)
+        fh.write(HEADER.encode("utf-8"))
+        fh.flush()
+        os.replace(tmp, path)
+    except BaseException:
+        fh.close()
+        tmp.unlink(missing_ok=True)
+        raise
+    return fh
+
+
 def open_for_append(path, experiment: dict, force_new: bool = False) -> tuple[ResultsWriter, set]:
     """Open ``path`` to add rows of ``experiment`` ({seed, box_hash, duration_s, period_s}).
 
-    Returns the writer and the keys (:data:`.run.KEY_FIELDS`) of the runs already in the
-    file. A truncated last line is cut off first. A file of another experiment raises
-    ValueError; with ``force_new`` it is moved to ``<name>.bak`` and a new file started."""
+    Returns the writer, which holds the file's lock until closed, and the keys
+    (:data:`.run.KEY_FIELDS`) of the runs already in the file. A truncated last line is
+    cut off first. A file of another experiment raises ValueError; with ``force_new`` it is
+    moved to a new backup name (:func:`backup_path`, ``writer.backup``) and a new file
+    started. A file locked by another writer raises :class:`ResultsLocked`."""
     path = Path(path)
-    rows: list[dict] = []
-    if path.exists():
-        rows, truncated = read_rows(path)
+    fh = _open_locked(path)
+    backup = None
+    try:
+        fh.seek(0)
+        raw = fh.read()
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"{path}: not a sweep results file (not UTF-8 text)") from None
+        rows, truncated = parse_rows(text, path)
         other = next((r for r in rows if any(r[f] != experiment[f] for f in EXPERIMENT_FIELDS)), None)
         if other is not None:
             if not force_new:
                 raise ValueError(f"{path} holds another sweep ({_describe(other)}; this one is "
                                  f"{_describe(experiment)}): use another --out or --force-new")
-            os.replace(path, path.with_name(path.name + ".bak"))
+            backup = _move_to_backup(path)
+            old, fh = fh, _start_new(path)
+            old.close()  # the old file is the backup now; a waiting writer re-checks the inode
             rows = []
-        elif truncated:
-            with open(path, "r+b") as fh:
-                data = fh.read()
-                fh.truncate(data.rfind(b"\n") + 1)
-    new = not path.exists() or path.stat().st_size == 0
-    fh = open(path, "a", encoding="utf-8", newline="")
-    if new:
-        fh.write(HEADER)
-        fh.flush()
-    return ResultsWriter(fh), {row_key(r) for r in rows}
+        else:
+            if truncated:
+                fh.truncate(raw.rfind(b"\n") + 1)
+            if fh.seek(0, os.SEEK_END) == 0:
+                fh.write(HEADER.encode("utf-8"))
+                fh.flush()
+    except BaseException:
+        fh.close()
+        raise
+    return ResultsWriter(fh, backup), {row_key(r) for r in rows}
