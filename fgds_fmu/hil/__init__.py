@@ -27,12 +27,11 @@ points are reachable as attributes (``from fgds_fmu.hil import EmulatedAmplifier
 load their module on first use.
 """
 from importlib import import_module
-from pathlib import Path
 
-#: Folder of the wire-contract files (DBC, Ethernet layout, IO configuration). It sits at the
-#: repository root, next to the package, so this path holds for a source checkout or an
-#: editable install; every loader also takes an explicit path.
-INTERFACES_DIR = Path(__file__).resolve().parents[2] / "interfaces"
+#: Folder of the wire-contract files (DBC, Ethernet layout, IO configuration): the
+#: repository's interfaces/ in a checkout, the package's copy in an installed wheel
+#: (fgds_fmu.resources); every loader also takes an explicit path.
+INTERFACES_DIR = import_module("..resources", __name__).interfaces_dir()
 
 _LAZY = {"EmulatedAmplifier": ".amplifier", "ControllerAdapter": ".adapter",
          "open_session": ".session", "run_lockstep": ".loop", "run_realtime": ".loop"}

@@ -70,6 +70,8 @@ from .plants import make_plant
 from .timing import RoundTripMeter
 from .transport import Transport
 
+#: Longest plant step (s): the plant's own sub-steps are sized for 1 ms control periods.
+MAX_PLANT_STEP_S = 1e-3
 #: Time comparisons of the lock-step schedule (k·T sums) differ by rounding only.
 _EPS = 1e-9
 _NOMINAL_ZERO_BITS = 0x8000     # 0 A of a channel without an actuator (nominal offset)
@@ -514,6 +516,9 @@ class EmulatedAmplifier:
                 self._check_current(t0)
             expiry = None if pending is None else pending[0]
             t1 = t if expiry is None or expiry >= t - _EPS else expiry
+            # The plant takes steps of its nominal size at most: after a stall of the
+            # emulator (a late wake-up) one long step of fixed RK4 sub-steps would diverge.
+            t1 = min(t1, t0 + MAX_PLANT_STEP_S)
             self._step_plant(t0, t1)
             self._time = t1
 

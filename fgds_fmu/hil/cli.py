@@ -32,9 +32,11 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _common(parser: argparse.ArgumentParser, *, duration_default: float | None) -> None:
-    parser.add_argument("--transport", default="virtual",
-                        help="virtual, udp or a python-can interface (default: virtual)")
+def _common(parser: argparse.ArgumentParser, *, duration_default: float | None,
+            transport: str = "virtual") -> None:
+    parser.add_argument("--transport", default=transport,
+                        help=f"virtual, udp or a python-can interface (default: {transport}"
+                             f"{'; the virtual bus joins sides of one process only' if transport == 'udp' else ''})")
     parser.add_argument("--channel", help="python-can channel (virtual: a private one)")
     parser.add_argument("--rate", type=_positive_float, default=1000.0,
                         help="control rate in Hz (default 1000; dVRK's arm rate is 1500)")
@@ -74,7 +76,7 @@ def add_commands(subparsers) -> None:
     a = subparsers.add_parser(
         "amp", help="only the emulated amplifier, for another process or tool",
         description="Run the emulated QLA amplifier with the PSM plant in real time.")
-    _common(a, duration_default=None)
+    _common(a, duration_default=None, transport="udp")
     a.add_argument("--ip", default="127.0.0.1",
                    help="udp: the address the host is given (-pudp:IP); with firmware 9 board "
                         "b answers at IP + b in the last byte (default 127.0.0.1: boards 6 "
@@ -106,7 +108,7 @@ def add_commands(subparsers) -> None:
         "adapter", help="only the controller side, against a link",
         description="Run the controller adapter in real time against an amplifier on a "
                     "link: the same code on virtual, socketcan, pcan, ... or a UDP socket.")
-    _common(d, duration_default=10.0)
+    _common(d, duration_default=10.0, transport="udp")
     d.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1, ephemeral port)")
     d.add_argument("--ip", help="udp: the controller box's address, as given to the dVRK host "
                                 "library (-pudp:IP, real default 169.254.0.100); the board "

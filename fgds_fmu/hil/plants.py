@@ -11,7 +11,9 @@ import shutil
 import tempfile
 from pathlib import Path
 
-FMU_PATH = Path(__file__).resolve().parents[2] / "fmus" / "PSMPlant.fmu"
+from ..resources import fmu_dir
+
+FMU_PATH = fmu_dir() / "PSMPlant.fmu"
 PLANT_KINDS = ("python", "fmu")
 
 
@@ -50,7 +52,7 @@ class FmuPlant:
         from fmpy import extract, read_model_description
 
         from ..cosim.closed_loop import plant_parameters
-        from ..cosim.master import open_slave
+        from ..cosim.master import CoSimError, check_binary, library_path, open_slave
 
         path = Path(path) if path is not None else FMU_PATH
         if not path.is_file():
@@ -59,7 +61,13 @@ class FmuPlant:
         self._unzipdir = extract(str(path), unzipdir=tempfile.mkdtemp(prefix="fgds_hil_plant_"))
         self.log: list = []
         try:
+            # A damaged binary gets a one-line error here instead of taking the process down.
+            check_binary(library_path(self._unzipdir, md.coSimulation.modelIdentifier),
+                         path.name)
             self._slave = open_slave(md, self._unzipdir, "hil_plant", self.log)
+        except CoSimError as exc:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise ValueError(str(exc)) from None
         except Exception:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise

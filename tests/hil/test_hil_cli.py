@@ -71,7 +71,7 @@ def test_hil_realtime_prints_timing(capsys):
     (["hil", "--transport", "nosuch", "--channel", "x"], "cannot open python-can interface"),
     (["hil", "--transport", "socketcan"], "--channel is required"),
     (["hil", "--transport", "udp", "--log", "x.log"], "needs a CAN transport"),
-    (["adapter", "--transport", "udp"], "--peer HOST:PORT is required for the adapter"),
+    (["adapter", "--transport", "udp"], "--peer HOST:PORT (or --ip of the controller box) is required"),
     (["amp", "--transport", "udp", "--ip", "localhost"], "not an IPv4 address"),
     (["amp", "--transport", "udp", "--port", "99999"], "port must be 0..65535"),
     (["adapter", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT"),
