@@ -18,7 +18,6 @@ from .fw_packet import ToAll
 from .eth_codec import (
     PacketError,
     BlockReadRequest,
-    BlockReadResponse,
     BlockWrite,
     EthLayout,
     ExtraData,

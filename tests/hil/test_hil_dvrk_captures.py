@@ -138,7 +138,7 @@ def test_what_the_library_printed_is_what_the_boards_answered(tool):
     assert [(int(n), int(b)) for n, b, *_ in found] == [(6, 6), (7, 7)]
     hardware, firmware = _register_answers(tool, 4), _register_answers(tool, 7)
     eth = _register_answers(tool, 12)
-    for node, board, fpga, hw, fwv in found:
+    for _node, board, fpga, hw, fwv in found:
         board = int(board)
         assert hardware[board] == QLA1 and hw == QLA1.to_bytes(4, "big").decode()
         assert firmware[board] == int(fwv) == 9
