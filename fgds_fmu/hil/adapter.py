@@ -430,9 +430,13 @@ class ControllerAdapter:
         if self.state is AdapterState.ENABLING:
             status = sample if sample is not None else self.last_reading
             if not (status.power and status.mv_good):
+                # Power first; the enables only once STATUS shows it (as sawRobotIO1394
+                # does): the firmware drops an enable that arrives before power
+                # (MotorChannelQLA.v), even one in the write that powers the board.
                 board = BoardRequest(power=True, relay=True,
                                      watchdog_ticks=self.io.watchdog_ticks)
-            enable = [None if status.channels[a.channel].amp_status else True
-                      for a in self.io.actuators]
+            else:
+                enable = [None if status.channels[a.channel].amp_status else True
+                          for a in self.io.actuators]
         return board, [AxisRequest(a.channel, dac, en)
                        for a, dac, en in zip(self.io.actuators, self._dac, enable)]

@@ -1,37 +1,40 @@
 """An emulated QLA amplifier board in front of the PSM plant, on any HIL transport.
 
-:class:`EmulatedAmplifier` is the board as the host sees it (``shared/reference/
-dvrk_psm.md`` §4, the firmware files named there); the protocol specifics live in the
-link classes (:class:`.can_links.CanAmpLink`, :class:`.eth_links.EthAmpLink`).
+:class:`EmulatedAmplifier` is the boards as the host sees them (the public firmware,
+jhu-cisst/mechatronics-firmware ``FPGA1394_QLA/Verilog``; ``docs/dvrk_protocol.md``); the
+protocol specifics live in the link classes (:class:`.can_links.CanAmpLink`,
+:class:`.fpga.FpgaLink`).
 
-What is modelled, per the firmware:
+What is modelled, per the firmware (file names in ``FPGA1394_QLA/Verilog``), per board:
 
-* **Power and amplifier enables.** Board power is a mask/value request. An amplifier
-  enable is stored only while power is on (``AmpIO.h``: enable works only with power) and
-  takes effect once MV_GOOD is up, ``mv_good_delay`` after power-on (the firmware holds the
-  amps 40 ms after MV_GOOD rises, §4.3; default 0 so a lock-step run starts at once).
-  Amplifier ``ch`` is on iff power · MV_GOOD · enable request · no watchdog timeout · no
-  safety disable -- the firmware's ``reg_disable`` (§4.3).
-* **Watchdog** (§4.4): armed by the first accepted host write, refreshed by every
-  accepted write (a read request is no write); when it expires every amplifier turns off
-  and the timeout is latched, with the enable requests cleared, until the host sends a
-  power-enable or an amplifier enable (which clear the latch). Period from the IO
+* **Power and amplifier enables.** Board power is a mask/value request; STATUS MV_GOOD
+  follows it. An amplifier enable is stored only while power is on (``MotorChannelQLA.v``)
+  and the amplifiers are held off for ``mv_good_delay`` after MV_GOOD rises (the
+  firmware's 40 ms, ``BoardRegs-QLA.v``; default 0 so a lock-step run starts at once).
+  Amplifier ``ch`` is on iff power · released · enable request · no watchdog timeout · no
+  safety disable -- the firmware's ``reg_disable``.
+* **Watchdog** (``BoardRegs.v``): counts from power-up, refreshed by every accepted write
+  to the board (a read is no write); when it expires every amplifier of the board turns
+  off and the timeout is latched, with the enable requests cleared, until the host sends a
+  power-enable or any amplifier enable (``QLA.v`` wdog_clear). Period from the IO
   configuration (30 ms) until the host writes another; 0 disables it. The plant is
   integrated up to the expiry instant and on with the amplifiers off, so the trip is
   exact even when the emulator is scheduled late.
-* **Current safety check** (§4.4, ``SafetyCheck.v``, optional): |measured − commanded|
-  > 0x900 bits for 50 ms turns the amplifier off and sets its SAFETY_AMP_DISABLE, cleared
-  by a power-enable or an enable of that amplifier; skipped while the measured current is
-  near zero or the command near a rail (values from ``interfaces/psm_io.json``).
-* **Current clamp.** A DAC setpoint beyond the actuator's maximum current (more than half
-  a DAC bit beyond) is clamped; the clamp is reported as MOTOR_STATUS
-  CURRENT_CONTROL_ERROR (the current loop cannot follow the setpoint), the clamped value
-  as MOTOR_STATUS LAST_SETPOINT (UDP), and measured in the current ADC. Voltage-mode
-  setpoints are refused (not emulated) and counted.
-* **Conversion chain** (§3.3): DAC bits → current (calibrated offset) → joint effort,
-  through the same ``psm_io.json`` as the host; effort 0 with the amplifier off, so
-  gravity-loaded joints fall -- unless ``brakes`` says the joint has a power-off brake,
-  which then holds it (q fixed, q̇ = 0) while its amplifier is off.
+* **Current safety check** (``SafetyCheck.v``, optional): the measured current must stay
+  within a band symmetric about 0 A, up to the command's magnitude plus 0x900 bits; 50 ms
+  outside it turns the amplifier off and sets its SAFETY_AMP_DISABLE, cleared by a
+  power-enable or an enable of that amplifier; skipped while the measured current is near
+  zero or the command near a rail (values from ``interfaces/psm_io.json``).
+  :meth:`EmulatedAmplifier.inject_current_fault` makes a channel draw more than commanded.
+* **Current clamp** (the emulator's own, not the firmware's): a DAC setpoint beyond the
+  actuator's maximum current (more than half a DAC bit beyond) is clamped and counted;
+  the clamped value is MOTOR_STATUS LAST_SETPOINT (UDP) and what the current ADC measures.
+  Voltage-mode setpoints are refused (not emulated) and counted.
+* **Conversion chain** (jhu-saw/sawRobotIO1394 ``mtsRobot1394.cpp``): DAC bits → current
+  (calibrated offset) → joint effort, through the same IO configuration as the host;
+  effort 0 with the amplifier off, so gravity-loaded joints fall -- unless ``brakes`` says
+  the joint has a power-off brake, which then holds it (q fixed, q̇ = 0) while its
+  amplifier is off.
 * **Feedback**: 24-bit encoder register (calibration offset, preload, wrap-around and the
   overflow flag), velocity in counts/s, pot ADC, current ADC with its calibrated offset,
   STATUS, MOTOR_STATUS and the sysclk timestamp.
@@ -130,6 +133,7 @@ class _Channel:
     setpoint: int = 0                 # DAC bits of that current
     error_since: float | None = None  # current check: mismatch seen since
     encoder_offset: int = 0           # counts added by a preload
+    fault_current: float = 0.0        # A drawn beyond the setpoint (inject_current_fault)
 
 
 @dataclass
@@ -256,6 +260,10 @@ class EmulatedAmplifier:
             raise RuntimeError("EmulatedAmplifier.start() called twice")
         self._started = True
         self._time = self._t0 = self._clock()
+        # The firmware's watchdog counts from power-up (BoardRegs.v): a board no host writes
+        # to reports a timeout one period after start.
+        for b in self._boards.values():
+            b.last_write = self._time
         self._push()
 
     def poll(self, timeout: float = 0.0, min_step: float = 0.0) -> int:
@@ -363,11 +371,17 @@ class EmulatedAmplifier:
             raise ValueError(f"no board {board_id}; boards: {list(self._boards)}") from None
 
     def _mv_good(self, b: _Board, t: float) -> bool:
+        """STATUS MV_GOOD: the motor supply is up as soon as the board has power."""
+        return b.power
+
+    def _amps_released(self, b: _Board, t: float) -> bool:
+        # The firmware holds the amplifiers off for a while after MV_GOOD rises
+        # (BoardRegs-QLA.v, its mv_good timer: 40 ms).
         return b.power and t - b.power_since >= self._mv_good_delay - _EPS
 
     def _amp_on(self, b: _Board, c: _Channel, t: float) -> bool:
         return (c.enable_request and not c.safety_disable and not b.watchdog_timeout
-                and self._mv_good(b, t))
+                and self._amps_released(b, t))
 
     def _handle(self, frame, min_step: float) -> None:
         requests = self._link.accept(frame)
@@ -424,12 +438,13 @@ class EmulatedAmplifier:
             else:
                 self._set_dac(c, r.channel, r.dac)
         if r.enable is True:
+            # Any enable attempt clears the watchdog latch, with power or not (QLA.v
+            # wdog_clear); the enable itself is stored only with power (MotorChannelQLA.v).
+            b.watchdog_timeout = False
             if not b.power:
                 self.counters.refused["enable_without_power"] += 1
             else:
                 c.enable_request = True
-                # An amplifier enable clears the watchdog latch and its own safety disable.
-                b.watchdog_timeout = False
                 c.safety_disable, c.error_since = False, None
         elif r.enable is False:
             c.enable_request = False
@@ -480,21 +495,36 @@ class EmulatedAmplifier:
     def _measured_bits(self, c: _Channel, on: bool) -> int:
         if c.actuator is None:
             return _NOMINAL_ZERO_BITS
-        return c.actuator.current_to_adc(c.current if on else 0.0).value
+        current = (c.current + c.fault_current) if on else 0.0
+        return c.actuator.current_to_adc(current).value
+
+    def inject_current_fault(self, channel: int, amps: float,
+                             board_id: int | None = None) -> None:
+        """From now on ``channel`` draws ``amps`` more than commanded while its amplifier
+        is on (a shorted or miswired motor): what the firmware's current check is for."""
+        if not math.isfinite(amps):
+            raise ValueError(f"fault current must be finite, got {amps!r}")
+        self._board(board_id).channels[channel].fault_current = float(amps)
 
     def _check_current(self, t: float) -> None:
+        """SafetyCheck.v: the measured current must stay inside a band symmetric about
+        0 A, up to the command's magnitude plus ``max_error_bits``; skipped while the
+        measured current is inside the deadband or the command within the rail margin."""
         io = self.io
         low, high = io.current_safety_deadband_bits
         margin = io.current_safety_rail_margin_bits
+        error = io.current_safety_max_error_bits
         for b in self._boards.values():
             for ch, c in b.channels.items():
                 if not self._amp_on(b, c, t):
                     c.error_since = None
                     continue
                 measured = self._measured_bits(c, True)
-                mismatch = (abs(measured - c.dac) > io.current_safety_max_error_bits
-                            and not low <= measured <= high
-                            and margin <= c.dac <= ADC_DAC_MAX - margin)
+                dac, mirror = c.dac, ADC_DAC_MAX - c.dac
+                band = (min(dac, mirror) - error, max(dac, mirror) + error)
+                mismatch = (not low < measured < high
+                            and margin < dac < ADC_DAC_MAX - margin
+                            and not band[0] <= measured <= band[1])
                 if not mismatch:
                     c.error_since = None
                 elif c.error_since is None:
@@ -568,7 +598,7 @@ class EmulatedAmplifier:
         b = self._board(board_id)
         t = self._time
         q_all, qd_all = self._plant.q, self._plant.qd
-        board_on = self._mv_good(b, t) and not b.watchdog_timeout
+        board_on = self._amps_released(b, t) and not b.watchdog_timeout
         channels = {}
         for ch, c in b.channels.items():
             on = board_on and c.enable_request and not c.safety_disable    # _amp_on

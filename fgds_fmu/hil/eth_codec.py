@@ -1,20 +1,20 @@
-"""Codec of the FireWire-over-UDP packets of one QLA board (``interfaces/qla_ethernet.md``).
+"""Codec of the real-time packets of one QLA board (``interfaces/qla_ethernet.md``).
 
 The register bit fields, quadlet indices, packet offsets and constants are loaded from
 ``interfaces/qla_ethernet.json`` (:class:`EthLayout`); the framing logic is code, and the
-loader checks that the file describes the framing this code implements.
-
-Packets (UDP payloads; ``shared/reference/dvrk_psm.md`` §4.2-4.5):
+loader checks that the file describes the framing this code implements. The layouts are
+the firmware Rev 8/9 ones of the dVRK (jhu-cisst/mechatronics-software ``lib/AmpIO.h``,
+``AmpIO::InitWriteBuffer``; ``docs/dvrk_protocol.md``):
 
 * host -> FPGA: 2-byte control word + 1394 request: block read request (22 B), quadlet
   write (22 B), real-time block write of 6 quadlets (50 B);
 * FPGA -> host: block read response = 20 B header + 32 quadlets + data CRC + 8 extra
-  bytes (160 B).
+  bytes (160 B); :meth:`QlaEthCodec.pack_realtime_read` and ``unpack_realtime_read``
+  handle the 32 quadlets alone, for the generic framing of :mod:`.fw_packet`.
 
-Deviations from the dVRK, all on the side of checking more: the 6-bit transaction label
-is the rolling sequence counter (one counter per request kind, echoed in responses); the
-emulated FPGA fills in the response header CRC (the real one sends 0) and the host checks
-both response CRCs (real hosts check none, ``EthBasePort::checkCRC``).
+Requests carry NOFORWARD by default, as the host library sends them on an Ethernet-only
+network. Zero response CRCs, as the firmware sends them, pass the host-side decoder unless
+``strict``; non-zero ones are checked. The bus generation is adopted, not checked.
 
 Decoders raise :class:`PacketError` (a ``ValueError``) for every malformed packet of any
 size and content, and ``TypeError`` only when not given bytes or bytearray.

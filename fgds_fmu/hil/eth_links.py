@@ -1,32 +1,25 @@
-"""The FireWire-over-UDP protocol (``interfaces/qla_ethernet.md``) as seen by both sides.
+"""The FireWire-over-UDP protocol as both sides see it (``docs/dvrk_protocol.md``).
 
-Exchange per period, host-clocked as in the dVRK IO loop (``shared/reference/dvrk_psm.md``
-§3.1, §4.5): the host sends a block read request, the FPGA answers at once with the
-32-quadlet real-time block, the host computes and sends the 6-quadlet block write. The
-watchdog period is a quadlet write to register 3, the encoder preload one to channel
-register 4.
-
-Bit positions come from ``interfaces/qla_ethernet.json`` through the codec's layout, read
-once into (shift, mask) pairs so that packing a response costs shifts and ORs only.
+:func:`realtime_read` packs one board's 32-quadlet real-time block from a reading (the
+FPGA side, :mod:`.fpga`); :class:`EthHostLink` is the host side as the dVRK host library
+talks to a board (jhu-cisst/mechatronics-software ``lib/code/EthBasePort.cpp``): one label
+counter, NOFORWARD, the three protocols. Bit positions come from
+``interfaces/qla_ethernet.json`` through the codec's layout, read once into (shift, mask)
+pairs so that packing a block costs shifts and ORs only.
 """
 from __future__ import annotations
 
 from typing import NamedTuple
 
 from . import fw_packet as fw
-from .fw_packet import ToAll
+from .fw_packet import ToAll, ToSubnet
 from .eth_codec import (
     PacketError,
-    BlockReadRequest,
-    BlockWrite,
     EthLayout,
-    ExtraData,
     QlaEthCodec,
-    QuadletWrite,
     RealtimeRead,
 )
 from .io_config import (
-    ENCODER_MIDRANGE,
     ENCODER_PERIOD_MAX,
     SYSCLK_HZ,
     counts_per_s_to_encoder_period,
@@ -38,10 +31,7 @@ from .link import (
     BoardRequest,
     ChannelReading,
     LinkCounters,
-    PreloadRequest,
-    ReadRequest,
     Reading,
-    Request,
     sum_sequence_counters,
 )
 from .sequence import SeqClass, SequenceCounter, SequenceTracker
@@ -75,80 +65,6 @@ class _Registers:
             setattr(self, name, _Bits(layout, name))
 
 
-class EthAmpLink:
-    """FPGA side: requests in, block read responses out."""
-
-    pushes_feedback = False
-
-    def __init__(self, board_id: int, channels: tuple[int, ...],
-                 layout: EthLayout | None = None) -> None:
-        self.codec = QlaEthCodec(board_id, layout=layout)
-        self.channels = tuple(channels)
-        lay = self.codec.layout
-        self._r = _Registers(lay)
-        self._writes = lay.quadlet_writes
-        # One counter per request kind, as the host keeps one label counter per kind.
-        self._trackers = {kind: SequenceTracker(lay.tl_bits)
-                          for kind in (BlockReadRequest, QuadletWrite, BlockWrite)}
-        self._counters = LinkCounters()
-        self._board_id = board_id
-        self._last_read: float | None = None
-
-    @property
-    def counters(self) -> LinkCounters:
-        sum_sequence_counters(list(self._trackers.values()), self._counters)
-        return self._counters
-
-    def accept(self, packet: bytes) -> tuple[Request, ...] | None:
-        """Requests of one received packet; None if it is invalid, a repeat or older."""
-        counters = self._counters
-        req = counters.admit(self.codec.decode_request, packet)
-        if req is None or self._trackers[type(req)].classify(req.tl) is not SeqClass.NEW:
-            return None
-        counters.accepted += 1
-        r = self._r
-        if type(req) is BlockReadRequest:
-            return (ReadRequest(req.tl),)
-        if type(req) is QuadletWrite:
-            name, channel, _ = self._writes[req.address]
-            if name == "WATCHDOG":
-                return (BoardRequest(watchdog_ticks=_get(req.value, r.WATCHDOG.PERIOD)),)
-            if name == "ENC_PRELOAD":
-                counts = _get(req.value, r.ENC_PRELOAD.PRELOAD) - ENCODER_MIDRANGE
-                return (PreloadRequest(channel, counts),)
-            return (self._board(req.value, r.STATUS_WRITE),)
-        requests: list[Request] = []
-        dac = r.DAC_COMMAND
-        for channel, word in zip(CHANNELS, req.dac):
-            valid, mask = _get(word, dac.VALID), _get(word, dac.ENABLE_MASK)
-            if valid or mask:
-                requests.append(AxisRequest(channel, _get(word, dac.DAC) if valid else None,
-                                            bool(_get(word, dac.ENABLE)) if mask else None,
-                                            _get(word, dac.CONTROL_MODE)))
-        board = self._board(req.control, r.BOARD_CONTROL)
-        if board != BoardRequest():
-            # Board control is applied first, as the FPGA does with its control quadlet: a
-            # power-enable in the same write lets the enables of this write take effect.
-            requests.insert(0, board)
-        return tuple(requests)
-
-    @staticmethod
-    def _board(word: int, bits: _Bits) -> BoardRequest:
-        # DOUT_CFG_RESET and the other resets of BOARD_CONTROL are not emulated.
-        power = bool(_get(word, bits.PWR_ENABLE)) if _get(word, bits.PWR_ENABLE_MASK) else None
-        relay = (bool(_get(word, bits.SAFETY_RELAY))
-                 if _get(word, bits.SAFETY_RELAY_MASK) else None)
-        return BoardRequest(power, relay)
-
-    def response(self, reading: Reading, request: ReadRequest) -> list[bytes]:
-        """The block read response to ``request`` with the sample ``reading``."""
-        data = realtime_read(self._r, self._board_id, reading, self._last_read)
-        self._last_read = reading.clock
-        errors = sum(self._counters.rejected.values())
-        extra = ExtraData(0, self.codec.bus_generation, 0, errors & 0xFF, 0, 0)
-        return [self.codec.encode_block_read_response(request.tl, data, extra)]
-
-
 def realtime_read(r: _Registers, board_id: int, reading: Reading,
               last_read: float | None, temperature: int = 0) -> RealtimeRead:
     """The Rev 8/9 real-time block of one board for the sample ``reading``.
@@ -175,9 +91,9 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
     qtr_s, qdir_s, qov_s = r.ENC_QTR.PERIOD[0], r.ENC_QTR.DIRECTION[0], r.ENC_QTR.OVERFLOW[0]
     run_s, run_ov = r.RUN_COUNTER.TIME[0], _put(1, r.RUN_COUNTER.OVERFLOW)
     m = r.MOTOR_STATUS
-    on_s, req_s, lim_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
-                                        m.CURRENT_CONTROL_ERROR[0],
-                                        m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
+    on_s, req_s, cc_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+                                       m.CURRENT_CONTROL[0],
+                                       m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
     adc, pos, period, qtr, run, mstat = [], [], [], [], [], []
     for ch in CHANNELS:
         c = reading.channels[ch]
@@ -190,9 +106,10 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
         since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
         run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
                    else ENCODER_PERIOD_MAX << run_s | run_ov)
-        mstat.append(c.amp_status << on_s | c.enable_request << req_s
-                     | c.current_limited << lim_s | c.safety_amp_disable << saf_s
-                     | c.setpoint << set_s)
+        # Current mode always (bit 20, MotorChannelQLA.v cur_ctrl); the emulator's clamp has
+        # no firmware bit, so it is not reported here.
+        mstat.append(c.amp_status << on_s | c.enable_request << req_s | 1 << cc_s
+                     | c.safety_amp_disable << saf_s | c.setpoint << set_s)
     return RealtimeRead(timestamp, status, digin, temperature, tuple(adc), tuple(pos),
                         tuple(period), tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
 
@@ -273,7 +190,8 @@ class EthHostLink:
         self._pending = tl
         self._read_of_label[tl] = self._read_index.next()
         if self.protocol == "bqrw":
-            self._sequence = (self._sequence + 1) & 0xFFFF
+            # 16-bit sequence, skipping 0 as the library does (BroadcastReadInfo).
+            self._sequence = self._sequence % 0xFFFF + 1
             return [ToAll(fw.encode_quadlet_write(
                 fw.BROADCAST_NODE, tl, HUB_QUERY_ADDRESS,
                 self._sequence << 16 | 1 << self.board_id, no_forward=True,
@@ -344,8 +262,8 @@ class EthHostLink:
         """The IP_ADDR write InitNodes broadcasts: ``server_ip`` as the host's s_addr
         (last byte in bits 31:24); a Rev 9 board adds its ID to the last byte."""
         s_addr = int.from_bytes(bytes(int(p) for p in server_ip.split(".")), "little")
-        return ToAll(fw.encode_quadlet_write(fw.BROADCAST_NODE, self._label(), 11, s_addr,
-                                             no_forward=True))
+        return ToSubnet(fw.encode_quadlet_write(fw.BROADCAST_NODE, self._label(), 11, s_addr,
+                                                no_forward=True))
 
     def quadlet_read(self, address: int) -> tuple[int, bytes]:
         """(label, packet) of a quadlet read of this board."""
@@ -377,8 +295,8 @@ class EthHostLink:
         run_ov = r.RUN_COUNTER.OVERFLOW[0]
         pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
         m = r.MOTOR_STATUS
-        on_s, req_s, saf_s, lim_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
-                                     m.SAFETY_AMP_DISABLE[0], m.CURRENT_CONTROL_ERROR[0])
+        on_s, req_s, saf_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+                              m.SAFETY_AMP_DISABLE[0])
         set_s, set_m = m.LAST_SETPOINT
         channels = {}
         for i, ch in enumerate(CHANNELS):
@@ -396,7 +314,7 @@ class EthHostLink:
                 pot=adc >> pot_s & 0xFFFF, current=adc >> cur_s & 0xFFFF,
                 amp_status=bool(mstat >> on_s & 1), enable_request=bool(mstat >> req_s & 1),
                 safety_amp_disable=bool(mstat >> saf_s & 1),
-                current_limited=bool(mstat >> lim_s & 1), setpoint=mstat >> set_s & set_m)
+                current_limited=False, setpoint=mstat >> set_s & set_m)
         st = r.STATUS
         return Reading(self._clock, bool(_get(s, st.PWR_ENABLE)), bool(_get(s, st.MV_GOOD)),
                        bool(_get(s, st.RELAY_ON)), bool(_get(s, st.WATCHDOG_TIMEOUT)), channels)

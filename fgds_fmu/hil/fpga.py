@@ -58,6 +58,8 @@ IP_UNASSIGNED = 0xFFFFFFFF         #: IP_ADDR after power-up (EthernetIO.v)
 #: ETH_STATUS of an FPGA V3 (bits 31:30 = 01) with the UDP bit, both clocks good, PS
 #: Ethernet enabled and port 1 initialised, linked at 1000 Mbps (FpgaIO.h, EthStatus bits)
 ETH_STATUS_V3 = 0x40000000 | 0x00800000 | 0x00200000 | 0x00100000 | 0x00010000 | 0xB0
+#: ETH_STATUS of an FPGA V2 Ethernet hub (bit 31), initialised, UDP mode, link on (FpgaIO.h)
+ETH_STATUS_V2 = 0x80000000 | 0x20000000 | 0x00100000 | 0x00080000
 #: HUB registers and memory (HubReg.v): query/sequence at 0x1800, memory at 0x1000
 HUB_QUERY_ADDRESS = 0x1800
 HUB_MEMORY_ADDRESS = 0x1000
@@ -96,7 +98,9 @@ class _BoardRegs:
         self.watchdog_led = 0
         self.preload = {ch: ENCODER_MIDRANGE for ch in CHANNELS}
         self.dout_ctrl = {ch: 0 for ch in CHANNELS}
-        self.motor_config = {ch: 0 for ch in CHANNELS}
+        # Power-up motor configuration: amp enable delay 120 ticks (bits 23:16) and the
+        # voltage-mode current limit 0x0418 (~200 mA, bits 15:0) (MotorChannelQLA.v).
+        self.motor_config = {ch: 120 << 16 | 0x0418 for ch in CHANNELS}
         self.last_read: float | None = None
         self.hub_block: bytes | None = None       # this board's last broadcast sample
 
@@ -204,10 +208,13 @@ class FpgaLink:
         space, channel, offset = address >> 12, (address >> 4) & 0xFF, address & 0xF
         r = self._r
         if address == HUB_QUERY_ADDRESS:
+            # HubReg.v: a board outside the query's mask takes no part (no sample, no
+            # write); the hub answers only if it is in the mask itself.
+            if not (value & 0xFFFF) >> b & 1:
+                self.ignored["query_not_in_mask"] += 1
+                return []
             self.hub_sequence, self.hub_mask = value >> 16, value & 0xFFFF
-            out: list[Request] = [refresh]
-            if self.hub_mask >> b & 1:
-                out.append(ReadRequest(req.tl, b, _HubTask("sample", req)))
+            out: list[Request] = [refresh, ReadRequest(req.tl, b, _HubTask("sample", req))]
             if b == self.hub and self.firmware_version >= 9 and req.no_forward:
                 out.append(ReadRequest(req.tl, b, _HubTask("hub_response", req)))
             return out
@@ -248,7 +255,9 @@ class FpgaLink:
         if offset == CH_DOUT_CTRL:
             regs.dout_ctrl[channel] = value
         elif offset == CH_MOTOR_CONFIG:
-            regs.motor_config[channel] = value
+            # Bits 31:24 are read-only capability bits; the rest is stored (AmpIO.h MCFG_*).
+            regs.motor_config[channel] = (regs.motor_config[channel] & 0xFF000000
+                                          | value & 0x00FFFFFF)
         else:
             self.ignored["write_read_only"] += 1
         return [refresh]
@@ -286,9 +295,8 @@ class FpgaLink:
                 out.extend(self._rt_write(board, block[offset:offset + size], req))
                 found.add(board)
             offset += size
-        for b in targets:
-            if b not in found:
-                out.append(BoardRequest(board=b))   # a write reached it all the same
+        # A board without a block in the broadcast write writes nothing: its watchdog is
+        # not refreshed (WriteRtData.v).
         return out
 
     def _rt_write(self, b: int, block: bytes, req: fw.FwRequest) -> list[Request]:
@@ -306,9 +314,10 @@ class FpgaLink:
         c = write.control
         power = bool(c >> 18 & 1) if c >> 19 & 1 else None
         relay = bool(c >> 16 & 1) if c >> 17 & 1 else None
-        # Board control first, as the FPGA applies its control quadlet: a power-enable in
-        # the same write lets the enables of this write take effect.
-        out.insert(0, BoardRequest(power, relay, board=b))
+        # The control quadlet comes last, as the firmware writes it after the DAC quadlets
+        # (WriteAddressTranslation.v): enables in the write that powers the board on find
+        # it unpowered and are refused (MotorChannelQLA.v stores an enable only with power).
+        out.append(BoardRequest(power, relay, board=b))
         return out
 
     def assigned_ip(self, value: int, board: int) -> int:
@@ -328,7 +337,8 @@ class FpgaLink:
             if kind == "sample":
                 self._sample_for_hub(amp, b)
                 return []
-            return [self._reply(req, self.boards[b], block=self._hub_memory())]
+            return [self._reply(req, self.boards[b], block=self._hub_memory(),
+                                q2=HUB_MEMORY_ADDRESS)]
         req = what
         regs = self.boards[b]
         if req.tcode == fw.QREAD:
@@ -351,11 +361,15 @@ class FpgaLink:
                                   num_packet_error=sum(self._counters.rejected.values()),
                                   **payload)
 
-    def _rt_block(self, amp, b: int) -> bytes:
+    def _rt_block(self, amp, b: int, *, restart_timestamp: bool = True) -> bytes:
+        """The board's real-time block now; ``restart_timestamp``: the read clears the
+        TIMESTAMP counter, as a block read or a broadcast query does (a quadlet read of
+        STATUS or DIGIN does not)."""
         regs = self.boards[b]
         reading = amp.reading(b)
         data = realtime_read(self._r, b, reading, regs.last_read, self._temperature())
-        regs.last_read = reading.clock
+        if restart_timestamp:
+            regs.last_read = reading.clock
         return self._codecs[b].pack_realtime_read(data)
 
     def _sample_for_hub(self, amp, b: int) -> None:
@@ -391,13 +405,14 @@ class FpgaLink:
             return 0
         if channel == 0:
             if offset in (REG_STATUS, REG_DIGIN):
-                block = self._rt_block(amp, b)
+                block = self._rt_block(amp, b, restart_timestamp=False)
                 return _U32.unpack_from(block, 4 if offset == REG_STATUS else 8)[0]
             return {REG_WATCHDOG: regs.watchdog_led << 31 | amp.watchdog_ticks(b),
                     REG_HW_VERSION: QLA1, REG_TEMP: self._temperature(),
                     REG_DOUT: regs.dout, REG_FW_VERSION: self.firmware_version,
                     REG_IP_ADDR: regs.ip,
-                    REG_ETH_STATUS: ETH_STATUS_V3 if self.firmware_version >= 9 else 0,
+                    REG_ETH_STATUS: ETH_STATUS_V3 if self.firmware_version >= 9
+                    else ETH_STATUS_V2,
                     REG_GIT_DESC: self.git_desc,
                     REG_PHY_RESP: 63}.get(offset, 0)
         if channel > len(CHANNELS):

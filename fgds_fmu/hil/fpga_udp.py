@@ -28,7 +28,7 @@ import socket
 import struct
 from typing import Iterable
 
-from .fw_packet import MULTICAST_GROUP
+from .fw_packet import MULTICAST_GROUP, subnet_broadcast
 from .transport import Transport, _deadline, _remaining
 
 FPGA_PORT = 1394
@@ -41,15 +41,6 @@ class Datagram(bytes):
 
     via: object = None
     source: tuple[str, int] | None = None
-
-
-def subnet_broadcast(ip: str) -> str:
-    """The broadcast address the host library uses for ``ip``: classful, /8 below 128, /16
-    below 192, /24 below 224 (``s_addr | 0xffffff00`` etc. on the little-endian s_addr)."""
-    first = int(ip.split(".")[0])
-    bits = 8 if first < 128 else 16 if first < 192 else 24 if first < 224 else 0
-    net = ipaddress.IPv4Network(f"{ip}/{bits}", strict=False)
-    return str(net.broadcast_address)
 
 
 def board_address(ip: str, board: int) -> str:

@@ -57,7 +57,20 @@ class ToAll(bytes):
     multicast group instead of its peer (``EthUdpPort::PacketSend``, DEST_MULTICAST)."""
 
 
+class ToSubnet(bytes):
+    """A request for every board sent to the subnet broadcast address, as the library
+    sends the IP assignment while it does not yet know the hub's firmware (DEST_BROADCAST)."""
+
+
 MULTICAST_GROUP = "224.0.0.100"   #: UDP_MULTICAST_FPGA_DEFAULT (firmware Constants.v)
+
+
+def subnet_broadcast(ip: str) -> str:
+    """The broadcast address the host library uses for ``ip`` (``SocketInternals::Open``):
+    classful on the little-endian s_addr -- /8 below 128, /16 below 192, /24 below 224."""
+    parts = [int(p) for p in ip.split(".")]
+    keep = 1 if parts[0] < 128 else 2 if parts[0] < 192 else 3 if parts[0] < 224 else 0
+    return ".".join(str(p) for p in parts[:keep] + [255] * (4 - keep))
 
 
 class FwRequest(NamedTuple):
@@ -208,12 +221,13 @@ def decode_request(packet: bytes | bytearray, *, strict: bool = False) -> FwRequ
 def encode_response(request: FwRequest, node: int, *, data: int | None = None,
                     block: bytes | None = None, bus_generation: int = 0, crc: bool = False,
                     extra_flags: int | None = None, num_packet_error: int = 0,
-                    fpga_recv_ticks: int = 0, fpga_total_ticks: int = 0) -> bytes:
+                    fpga_recv_ticks: int = 0, fpga_total_ticks: int = 0,
+                    q2: int = 0) -> bytes:
     """The reply to ``request`` from ``node``: a quadlet response (``data``) or a block
     response (``block``), addressed back to the requester, then the 8 extra bytes.
 
     ``crc`` False sends zero CRCs as the firmware does; the extra flags echo NOFORWARD
-    unless given.
+    unless given; ``q2`` is the third header quadlet (the hub's query answer: 0x1000).
     """
     dest = (LOCAL_BUS << 6 | request.src_node) << 16
     src = (LOCAL_BUS << 6 | (node & 0x3F)) << 16
@@ -224,9 +238,9 @@ def encode_response(request: FwRequest, node: int, *, data: int | None = None,
     if block is None:
         if data is None:
             raise ValueError("a response needs data (quadlet) or block")
-        header = _HEADER4.pack(dest | request.tl << 10 | QRESPONSE << 4, src, 0, data)
+        header = _HEADER4.pack(dest | request.tl << 10 | QRESPONSE << 4, src, q2, data)
         return header + _Q.pack(crc32_1394(header) if crc else 0) + extra
-    header = _HEADER4.pack(dest | request.tl << 10 | BRESPONSE << 4, src, 0, len(block) << 16)
+    header = _HEADER4.pack(dest | request.tl << 10 | BRESPONSE << 4, src, q2, len(block) << 16)
     return (header + _Q.pack(crc32_1394(header) if crc else 0) + block
             + _Q.pack(crc32_1394(block) if crc else 0) + extra)
 
@@ -261,8 +275,8 @@ def decode_response(packet: bytes | bytearray, *, strict: bool = False) -> FwRes
     else:
         raise PacketError("unknown_tcode", f"tcode {tcode} ({TCODE_NAMES.get(tcode, '?')}) "
                                            f"in a response")
-    if q2:
-        raise PacketError("bad_header", f"reserved q2 {q2:#x}")
+    # q2 is 0 in most responses; the hub's answer to a broadcast query carries 0x1000 (the
+    # hub memory address, EthernetIO.v Write_Reply_Addr): not checked, as by the library.
     flags, generation, invalid, errors, recv_t, total_t = _EXTRA.unpack_from(packet, size - 8)
     return FwResponse(tl, tcode, (q1 >> 16) & 0x3F, (q1 >> 12) & 0xF, data, block, flags,
                       generation, invalid, errors, recv_t, total_t)

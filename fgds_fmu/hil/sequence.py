@@ -1,10 +1,11 @@
 """Rolling sequence counters: the sender side and the receive-side classifier.
 
-Every CAN frame carries an 8-bit counter and every UDP request a 6-bit 1394 transaction
-label (``interfaces/qla_can.dbc``, ``interfaces/qla_ethernet.md``). The receiver accepts
-only frames that are strictly newer than the last accepted one -- a modular distance in
-``1 .. 2**(bits-1) - 1`` -- and rejects repeats and older (reordered) frames, counting the
-frames skipped over as lost (``shared/reference/can_hil.md`` §4.3, rule 2).
+Every CAN frame carries an 8-bit counter (``interfaces/qla_can.dbc``); on UDP the host
+numbers its reads (the FPGA echoes the 6-bit 1394 label and ranks nothing,
+``docs/dvrk_protocol.md``). The receiver accepts only frames that are strictly newer than
+the last accepted one -- a modular distance in ``1 .. 2**(bits-1) - 1`` -- and rejects
+repeats and older (reordered) frames, counting the frames skipped over as lost (the
+"repeated / wrong sequence" states of AUTOSAR E2E profile 1, AUTOSAR_PRS_E2EProtocol).
 
 A modular counter cannot tell "much newer" from "older": after an outage longer than half
 the counter range every new frame would look stale. Frames up to a quarter of the range

@@ -18,7 +18,7 @@ from typing import Any, Generic, TypeVar
 import can
 
 from .can_codec import DLC, MAX_STANDARD_ID, CanFrame
-from .fw_packet import MULTICAST_GROUP, ToAll
+from .fw_packet import MULTICAST_GROUP, ToAll, ToSubnet, subnet_broadcast
 
 F = TypeVar("F")
 
@@ -187,6 +187,9 @@ class UdpTransport(Transport[bytes]):
             raise ValueError(f"UDP payload must be bytes, got {type(frame).__name__}")
         if type(frame) is ToAll:
             self.send_to(frame, (MULTICAST_GROUP, self._peer[1]))
+            return
+        if type(frame) is ToSubnet:
+            self.send_to(frame, (subnet_broadcast(self._peer[0]), self._peer[1]))
             return
         self._sock.sendto(frame, self._peer)
         self.counters.sent += 1

@@ -93,12 +93,14 @@ def test_enabling_sequence_on_the_wire(virtual_channel):
     assert (first.power_enable_mask, first.power_enable, first.relay_mask, first.relay) == \
         (True, True, True, True)
     assert first.watchdog_mask and first.watchdog_period == 0x1680      # 30 ms
-    # Power and enables are requested until the sample at 20 ms shows MV_GOOD and the
-    # amplifiers on (seen in period 20), then never again.
-    assert [k for k, _ in boards] == list(range(20))
+    # Power is requested until a sample shows power and MV_GOOD (the first one: MV_GOOD
+    # follows power); the enables from then (period 1) until the sample at 20 ms shows the
+    # amplifiers on -- the firmware holds them off that long after MV_GOOD rises -- then
+    # never again.
+    assert [k for k, _ in boards] == [0]
     enables = [k for k, m in seen if type(m) is ChannelCommand and m.enable_mask]
     assert all(m.enable for k, m in seen if type(m) is ChannelCommand and m.enable_mask)
-    assert sorted(set(enables)) == list(range(20)) and len(enables) == 3 * 20
+    assert sorted(set(enables)) == list(range(1, 20)) and len(enables) == 3 * 19
     assert len([m for _, m in seen if type(m) is ChannelCommand]) == 3 * 99
     states = run.result.data["adapter_state"]
     assert (states[:20] == 0).all() and (states[20:] == 1).all()

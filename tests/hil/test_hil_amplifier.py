@@ -116,11 +116,12 @@ def test_enable_needs_power_and_power_off_clears_the_enables(rig):
 
 
 def test_mv_good_delay_holds_the_amplifiers_off(rig):
-    r = rig(mv_good_delay=0.040)               # the firmware's 40 ms after MV_GOOD (§4.3)
+    r = rig(mv_good_delay=0.040)    # the firmware holds the amps 40 ms after MV_GOOD rises
     r.power_and_enable()
     r.run(0.039, every_ms=r.keep_alive)
     state = r.amp.state
-    assert state.power and not state.mv_good and not any(state.amp_on)
+    # MV_GOOD follows power; the amplifiers stay off until 40 ms after it rose.
+    assert state.power and state.mv_good and not any(state.amp_on)
     assert state.enable_request[:3] == (True,) * 3
     r.run(0.001, every_ms=r.keep_alive)
     assert r.amp.state.mv_good and r.amp.state.amp_on[:3] == (True,) * 3
@@ -136,8 +137,11 @@ def _time_off(r, every_ms=None):
 
 def test_watchdog_trips_30ms_after_the_last_write_and_latches(rig):
     r = rig()
-    r.run(0.100)                                   # no host yet: the watchdog is not armed
-    assert not r.amp.state.watchdog_timeout
+    # No host yet: the watchdog counts from power-up (BoardRegs.v), so the board reports a
+    # timeout 30 ms after start -- harmless, nothing is powered -- and power clears it.
+    r.run(0.100)
+    assert r.amp.state.watchdog_timeout and [t[1:] for t in r.amp.trips] == [("watchdog", 0)]
+    assert r.amp.trips[0][0] == pytest.approx(0.030, abs=1e-9)
     effort = 0.5
     r.power_and_enable([a.effort_to_dac(effort).value for a in r.io.actuators])
     r.run(0.050, every_ms=r.keep_alive)
@@ -197,8 +201,10 @@ def test_current_beyond_the_maximum_is_clamped_and_reported(rig):
 
 def test_current_check_trips_after_50ms_of_mismatch(rig):
     r = rig()
-    # 2.0 A commanded, 1.34 A measured after the clamp: 0.66 A = 3460 bits > 0x900.
-    r.power_and_enable([r.dac_for(0, 2.0), r.dac_for(1, 0.0), r.dac_for(2, 0.0)])
+    # 0.5 A commanded, 1.0 A drawn (a fault): 0.5 A = 2621 bits beyond the command's
+    # magnitude, more than the 0x900 (2304 bits) the firmware allows (SafetyCheck.v).
+    r.amp.inject_current_fault(1, 0.5)
+    r.power_and_enable([r.dac_for(0, 0.5), r.dac_for(1, 0.0), r.dac_for(2, 0.0)])
     on = r.clock.t
     off = _time_off(r, every_ms=r.keep_alive)
     assert r.amp.trips[-1][1:] == ("safety", 1)
@@ -214,13 +220,20 @@ def test_current_check_trips_after_50ms_of_mismatch(rig):
     assert not r.amp.state.safety_disable[0] and r.amp.state.amp_on[0]
 
 
-@pytest.mark.parametrize("current, check, trips", [(1.7, True, 0), (2.0, False, 0)])
-def test_current_check_margin_and_switch(rig, current, check, trips):
-    # 1.7 A: 0.36 A beyond the clamp = 1887 bits, under the 0x900 threshold.
+@pytest.mark.parametrize("current, fault, check, trips", [
+    (0.5, 0.40, True, 0),     # 0.40 A = 2097 bits beyond the command: inside the band
+    (0.5, -1.3, True, 0),     # -0.8 A drawn: opposite sign, smaller magnitude: inside too
+    (2.0, 0.0, True, 0),      # clamped to 1.34 A: less than commanded never trips
+    (0.5, 0.6, False, 0),     # beyond the band, but the check is switched off
+    (0.5, -1.6, True, 1),     # -1.1 A drawn: 0.6 A beyond the command's magnitude
+])
+def test_current_check_band_and_switch(rig, current, fault, check, trips):
     r = rig(current_check=check)
+    r.amp.inject_current_fault(1, fault)
     r.power_and_enable([r.dac_for(0, current), r.dac_for(1, 0.0), r.dac_for(2, 0.0)])
     r.run(0.200, every_ms=r.keep_alive)
-    assert sum(r.amp.counters.safety_trips.values()) == trips and r.amp.state.amp_on[0]
+    assert sum(r.amp.counters.safety_trips.values()) == trips
+    assert r.amp.state.amp_on[0] == (trips == 0)
 
 
 def test_dac_to_effort_through_the_io_configuration(rig):

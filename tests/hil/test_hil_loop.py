@@ -44,11 +44,15 @@ def test_lockstep_tracks_like_the_python_loop(transport, plant, controller, io_c
     hil = run.result
     assert len(hil.data) == len(reference.data)
     assert np.array_equal(hil.data["time"], reference.data["time"])
-    # Quantised position, velocity and DAC current make the two differ slightly: measured
-    # RMS differences are 0.03-0.3 counts (FGDS) and up to 1.3 counts (CTM, insertion).
-    diff = hil.joint("q") - reference.joint("q")
+    # The HIL applies torque two periods after the Python loop does: power first, then the
+    # enables once STATUS shows power, as a real host must (the firmware drops enables that
+    # arrive before power). Past that start-up (1 s), quantised position, velocity and DAC
+    # current make the two differ slightly: measured RMS differences 0.03-0.3 counts
+    # (FGDS) and up to 2.2 counts (CTM, stiffer, still carrying the start-up on yaw).
+    diff = (hil.joint("q") - reference.joint("q"))[reference.data["time"] >= 1.0]
     rms = np.sqrt(np.mean(diff ** 2, axis=0))
-    assert (rms < 2 * counts(io_config)).all(), rms / counts(io_config)
+    limit = 3 if controller == "ctm" else 2
+    assert (rms < limit * counts(io_config)).all(), rms / counts(io_config)
     assert hil.rms_tip_error() == pytest.approx(reference.rms_tip_error(), rel=0.01)
     assert run.adapter["missed"] == 0 and run.disables == [] and run.trips == []
 
