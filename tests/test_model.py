@@ -16,7 +16,8 @@ def random_q(n=50):
 
 
 def test_dh_rows_are_psm_json():
-    # At q = 0: adaptor at (0, 0, +0.4318) in the RCM frame, insertion along -z (dvrk_psm.md §1.1).
+    # At q = 0: adaptor at (0, 0, +0.4318) in the RCM frame, insertion along -z
+    # (derived from PSM.json, docs/model_parameters.md §1).
     t03 = joint_transforms([0, 0, 0])[-1]
     np.testing.assert_allclose(t03[:3, 3], [0, 0, 0.4318], atol=1e-15)
     np.testing.assert_allclose(t03[:3, 2], [0, 0, -1], atol=1e-15)
@@ -44,7 +45,8 @@ def test_tip_point_is_the_tool_offset_along_the_shaft():
     t03 = joint_transforms(q)[-1]
     for off in (0.0, 0.4162, 0.5):
         np.testing.assert_allclose(tip_position(q, off), t03[:3, 3] + off * t03[:3, 2], atol=1e-15)
-    # At q3 = 0 the default tip (wrist pitch) is 15.6 mm outside the RCM (dvrk_psm.md §1.1).
+    # At q3 = 0 the default tip (wrist pitch) is 15.6 mm outside the RCM
+    # (PSM.json and LARGE_NEEDLE_DRIVER_400006.json, docs/model_parameters.md §1).
     assert np.linalg.norm(tip_position([0, 0, 0])) == pytest.approx(0.0156, abs=1e-12)
 
 
@@ -101,12 +103,13 @@ def test_counterweight_makes_m33_the_sum_and_gravity_the_difference():
         m8, m9 = params.carriage.mass, params.counterweight.mass
         for q in random_q(20):
             assert rb.mass_matrix(q)[2, 2] == pytest.approx(m8 + m9, rel=1e-12)
-            g3 = -(m8 - m9) * GRAVITY * np.cos(q[0]) * np.cos(q[1])  # dvrk_psm.md §2.1
+            g3 = -(m8 - m9) * GRAVITY * np.cos(q[0]) * np.cos(q[1])  # dvrkDynamics.cpp (Ferro et al.)
             assert rb.gravity(q)[2] == pytest.approx(g3, rel=1e-10, abs=1e-12)
 
 
 def test_true_model_reproduces_the_wpi_derived_values():
-    """dvrk_psm.md §2.1, derived from the WPI 2019 parameters."""
+    """docs/model_parameters.md §2.1: the Ferro et al. closed form evaluated with the WPI 2019
+    parameters."""
     rb = RigidBodyModel(TRUE_INERTIA)
     for q3, m11, m22 in ((0.0, 0.254, 0.253), (0.1, 0.216, 0.214), (0.24, 0.186, 0.184)):
         h = rb.mass_matrix([0, 0, q3])

@@ -18,7 +18,7 @@
    any pure-Python codec with this CRC (bytes out, CRC on both ends, integer back).
 
 By default the process is pinned to one CPU (``--cpu``, ``os.sched_setaffinity``): on a
-small VM cross-core wake-ups dominate the latency (``shared/reference/can_hil.md`` §1.8).
+small VM cross-core wake-ups dominate the latency (docs/design.md §5).
 ``--fifo`` also runs it under SCHED_FIFO (needs root): other processes on that CPU then
 no longer delay the HIL threads, which never busy-wait, so the CPU stays shared.
 """

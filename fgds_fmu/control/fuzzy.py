@@ -20,8 +20,8 @@ gives a similar surface (it is what scikit-fuzzy's benchmark system in
 ``tools/bench_controller.py`` does) but needs a numerical integral per step.
 
 The table (rows Ṡ1, columns S1) has one blank cell, (Ṡ1 = BP, S1 = BP); by the table's
-point symmetry with (BN, BN) = VL it is VL (paper notes). The table is point-symmetric
-except the two cells (Z, SN) = S and (Z, SP) = VS.
+point symmetry with (BN, BN) = VL it is taken as VL (docs/design.md §1). The table is
+point-symmetric except the two cells (Z, SN) = S and (Z, SP) = VS.
 """
 from __future__ import annotations
 

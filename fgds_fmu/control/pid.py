@@ -1,7 +1,8 @@
 """The dVRK's default PSM joint PID, as the industry baseline.
 
 Gains and tolerances from ``jhu-dvrk/sawIntuitiveResearchKit:share/pid/sawControllersPID-PSM.json``
-and the law of ``jhu-saw/sawControllers:mtsPID.cpp`` (``shared/reference/dvrk_psm.md`` §3.2):
+and the law of ``jhu-saw/sawControllers:core/components/code/mtsPID.cpp`` (see also
+``docs/model_parameters.md`` §5):
 
     e = q_d − q,  ė = q̇_d − q̇,  τ = Kp·e + Kd·ė + Ki·∫e,  τ clamped to ±EffortMax
 

@@ -9,7 +9,10 @@ step from t_k = k·h, at time t_{k+1} = (k + 1)·h: the plant's q(t_{k+1}), the 
 t_{k+1}, and the effort the controller computed for [t_k, t_{k+1}].
 :func:`run_master` gives our master's result in that layout.
 
-What the engines do (read from their sources; fmi_tooling.md §3.1, §5):
+What the engines do (read from their sources: ``fmpy/ssp/simulation.py`` of CATIA-Systems/FMPy,
+``src/cosim/algorithm/fixed_step_algorithm.cpp`` of open-simulation-platform/libcosim,
+``src/ecos/algorithm/fixed_step_algorithm.cpp`` of Ecos-platform/ecos; what was observed
+with them is in docs/design.md §4):
 
 * all three are **Jacobi**: every FMU steps from the inputs latched at t_k, then the
   outputs are copied along the connections. The plant therefore integrates [t_k, t_{k+1}]
@@ -98,7 +101,7 @@ def run_master(ssp, stop_time: float, step: float) -> np.ndarray:
 
 def run_fmpy_ssp(ssp, stop_time: float, step: float) -> np.ndarray:
     """fmpy 0.3's ``simulate_ssp``: Jacobi, per-value wrapper calls, connectors start at
-    0.0, time accumulated by float addition (fmi_tooling.md §3.1). The SSD's parameters go
+    0.0, time accumulated by float addition (``fmpy/ssp/simulation.py``). The SSD's parameters go
     in as an SSV ParameterSet named ``component.variable``."""
     with _failures("fmpy"):
         try:
@@ -143,7 +146,7 @@ def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
         step_ns = int(round(step * 1e9))
         if abs(step_ns - step * 1e9) > 1e-6 * step * 1e9:
             raise EngineError(f"libcosim: step {step!r} s is not a whole number of nanoseconds")
-        log_output_level(CosimLogLevel.WARNING)  # info/debug logging slows stepping 3-4x (§5)
+        log_output_level(CosimLogLevel.WARNING)  # info/debug logging slows stepping 3-4x (docs/design.md §4)
         try:
             execution = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
         except AssertionError:
@@ -175,7 +178,7 @@ def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
 
 
 def _import_ecospy():
-    """ecospy 0.7.2's libecosc.so needs libtbb.so.12 (fmi_tooling.md §5) and loads when
+    """ecospy 0.7.2's libecosc.so needs libtbb.so.12 (docs/design.md §4) and loads when
     ecospy is imported. LD_LIBRARY_PATH is read only at process start, so the library from
     the ``tbb`` wheel is loaded globally first; the dynamic loader then resolves
     libecosc's dependency to it by soname."""

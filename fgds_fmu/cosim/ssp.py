@@ -1,7 +1,7 @@
 """SSP 1.0 system files: write the PSM closed loop once, run it in any SSP engine.
 
 The files stay within what fmpy's ``simulate_ssp``, libcosim and ECOS all accept
-(fmi_tooling.md §6, §7): element-to-element connections only (no system-level
+(docs/design.md §4): element-to-element connections only (no system-level
 connectors), every declared component input connected, parameters as inline
 ``ssd:ParameterValues`` in each component's ``ParameterBindings``.
 

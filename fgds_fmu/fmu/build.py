@@ -57,9 +57,10 @@ NATIVE_DIR = Path(__file__).resolve().parent / "native"
 SHARED_DIR = NATIVE_DIR / "src"
 FMI_HEADERS_DIR = Path(fmpy.__file__).resolve().parent / "c-code"
 
-#: gcc flags of every native FMU (fmi_tooling.md §3.4, §6(b)): strict C99, warnings are
-#: errors, hidden visibility (fmi2Functions.h and FMU_EXPORT mark what is exported),
-#: libgcc linked statically so the binary needs only libc and libm.
+#: gcc flags of every native FMU (those of modelica/Reference-FMUs CMakeLists.txt, plus
+#: -std=c99; docs/design.md §3): strict C99, warnings are errors, hidden visibility
+#: (fmi2Functions.h and FMU_EXPORT mark what is exported), libgcc linked statically so
+#: the binary needs only libc and libm.
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared",
           "-fvisibility=hidden", "-static-libgcc")
 LIBS = ("-lm",)

@@ -3,7 +3,7 @@
 Each FMU gets its own script module (``fgds_controller_fmu``, ...) holding a one-line
 subclass of :class:`.controller_slave.ControllerSlave`, so several controller FMUs load in
 one process (pythonfmu imports the script by module name: two FMUs with the same module
-name collide, fmi_tooling.md §1.4). The law itself is not copied: the FMU's resources carry
+name collide, NTNU-IHB/PythonFMU issue #228). The law itself is not copied: the FMU's resources carry
 the ``fgds_fmu`` modules it needs (control, model and this wrapper), the same files the
 pure-Python loop runs. The zip is rewritten deterministically (sorted entries, fixed
 timestamps), so the same sources give the same bytes and a test can tell a stale FMU.

@@ -1,7 +1,8 @@
 """Kinematics of the dVRK Classic PSM, joints 1-3 (yaw R, pitch R, insertion P).
 
 Source of every constant: ``jhu-dvrk/sawIntuitiveResearchKit:share/kinematic/PSM.json``
-(modified DH, Craig convention), as summarised in ``shared/reference/dvrk_psm.md`` §1.1.
+(modified DH, Craig convention); ``docs/model_parameters.md`` §1 lists them with the
+frame facts derived from them.
 
 Frame conventions
 -----------------

@@ -1,18 +1,21 @@
-"""Inertial, friction and spring parameters of the PSM joints 1-3, with their sources.
+"""Inertial, friction and spring parameters of the PSM joints 1-3, with their sources
+(``docs/model_parameters.md`` lists every value with the file it comes from).
 
 Two rigid-body parameter sets share one structure (see :mod:`fgds_fmu.model.rigid_body`):
 
 * :data:`TRUE_INERTIA` — what the plant (the "real" arm) uses: a lumped equivalent of the
   WPI 2019 identification (Wang et al., RA-L 2019, ``WPI-AIM/dvrk_dynamics_identification``
-  ``params.json``, via ``shared/reference/dvrk_psm.md`` §0 and §2.1).
+  ``data/psm/dynamic_params/params.json``; docs/model_parameters.md §2).
 * :data:`NOMINAL_INERTIA` — what the controllers believe: the insertion stage from
   Fontanelli et al. 2017 (``gafontanelli/DVRK-dynamicModel``, ``PSM_B.cpp``/``PSM_G.cpp``,
   M33 = 0.4167 kg, net insertion gravity 0.576 N) and the yaw/pitch bodies from the CAD
   masses (``WPI-AIM/dvrk_env`` URDF), i.e. a model taken from a *different* identification,
   as a user of the dVRK would have it.
 
-Structure (a lumped equivalent of the parallelogram arm; the Classic URDF has no inertials,
-and the WPI values on the parallelogram's unidentifiable axes are not physical, dvrk_psm.md §6):
+Structure (a lumped equivalent of the parallelogram arm; the Classic URDF,
+``jhu-dvrk/dvrk_model:urdf/Classic/PSM_base.urdf.xacro``, has no inertials, and the WPI
+values on the parallelogram's unidentifiable axes, params.json keys 4 and 5, are not
+physical; docs/model_parameters.md §2.1):
 
 * ``yaw``: rigid body on joint 1 (frame 1).
 * ``pitch``: the whole parallelogram lumped into one rigid body on joint 2 (frame 2).
@@ -21,10 +24,12 @@ and the WPI values on the parallelogram's unidentifiable axes are not physical, 
 * ``counterweight``: the counter-moving mass (WPI link 9, "main insertion"; Fontanelli
   mass9), which slides along the insertion axis *opposite* to q3: its centre of mass is at
   ``counterweight_com - q3`` along z3 from the RCM. It is why M33 = m8 + m9 while the net
-  insertion gravity is only (m8 − m9)·g·cos q1·cos q2 (dvrk_psm.md §2.1).
+  insertion gravity is only (m8 − m9)·g·cos q1·cos q2 (the closed-form model of Ferro et al.
+  2022, ``MedRobDIAG/dynamic-dvrk-coppeliasim-simulator:dvrkDynModelLib/dvrkDynamics.cpp``).
 
 Values for ``TRUE_INERTIA`` were fitted (engineering estimate, stated) so that the model
-reproduces the values derived from the WPI closed-form model in dvrk_psm.md §2.1:
+reproduces the values derived by evaluating that closed-form model with the WPI parameters
+(docs/model_parameters.md §2.1):
 M11 ≈ 0.254 / 0.216 / 0.186 kg·m² at q3 = 0 / 0.1 / 0.24 m (M22 ≈ same), M33 = 0.713 kg,
 gravity at q = (0, 0, 0.1): τ1 ≈ +0.274 N·m, τ2 ≈ −0.252 N·m, τ3 ≈ −0.128 N.
 ``tests/test_model.py`` checks the fit.
@@ -35,7 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-GRAVITY = 9.81  # m/s^2, along -z of the RCM frame (dvrk_psm.md §2.1: gravity (0, 0, -9.81))
+GRAVITY = 9.81  # m/s^2, along -z of the RCM frame (gravity (0, 0, -9.81) in dvrkDynamics.cpp)
 
 
 @dataclass(frozen=True)
@@ -86,7 +91,7 @@ class InertialParams:
 
 
 # Yaw link: CAD mass 1.4705 kg (WPI dvrk_env URDF); L1zz = 0.00093 kg·m² about its axis
-# (Ferro et al. 2022 barycentric values, dvrk_psm.md §2.1). The small COM offset carries the
+# (Ferro et al. 2022 barycentric values, dvrkDynamics.hpp). The small COM offset carries the
 # part of the yaw gravity torque that the parallelogram does not.
 # Pitch: CAD masses of the parallelogram links summed (0.995 + 0.446 + 2.091 + 0.178 + 0.074
 # = 3.78 kg). Its COM offset and inertia are fitted to the WPI-derived M11/M22 and gravity.
@@ -118,7 +123,7 @@ class FrictionParams:
     """Joint friction, τ_f = Fc·tanh(q̇/v_smooth) + Fv·q̇ + cable Stribeck term (joint 3).
 
     Coulomb ``coulomb`` and viscous ``viscous``: WPI 2019 identification (params.json keys
-    1, 2, 8: Fc 0.0500 / 0.0668 / 0.4476, Fv 0.0905 / 0.2181 / 1.2036), dvrk_psm.md §0.
+    1, 2, 8: Fc 0.0500 / 0.0668 / 0.4476, Fv 0.0905 / 0.2181 / 1.2036; docs/model_parameters.md §3).
     ``v_smooth`` = 1/50: Fontanelli's tanh(50·q̇) smooth sign (PSM_F.cpp).
     The insertion cable adds a Stribeck (breakaway) excess ``stribeck_force`` that decays
     with exp(−(q̇/``stribeck_velocity``)²) and a cable viscous term: the paper's "large and
@@ -142,7 +147,7 @@ class SpringParams:
     """Joint springs and constant offsets, τ_k = K·q + O (a conservative, potential term).
 
     K1, K2 and O1, O2: Fontanelli 2017 (PSM_K.cpp: K 0.135145 / 0.355716 N·m/rad,
-    O 0.00726 / 0.075896 N·m); no spring on insertion (dvrk_psm.md §2.2). The WPI offsets
+    O 0.00726 / 0.075896 N·m); no spring on insertion (docs/model_parameters.md §3). The WPI offsets
     Fo (−0.300, +0.142, +0.0039) are omitted: they absorb the gravity/spring bias of that
     identification and would double-count with the springs.
     """

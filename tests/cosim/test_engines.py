@@ -21,7 +21,7 @@ first. The tolerances below come from that extra step of loop delay, measured ov
   high-gain law oscillate, |Δτ3| up to 3.0 N on 1.7 % of the samples, while q3 moves by
   < 7e-5 m. Hence the loose max on τ3; its RMS and q stay tight. The runs here (5 s)
   include the first window.
-* fmpy's connectors start at 0.0 (fmi_tooling.md §3.1), so its controller's first step
+* fmpy's connectors start at 0.0 (fmpy/ssp/simulation.py), so its controller's first step
   sees zero state and reference: the first effort is off by up to 0.35 N.m. That row is
   left out of the comparison. libcosim and ECOS propagate the initial outputs, so their
   first effort is the master's (to ECOS's CSV rounding, 1e-6).

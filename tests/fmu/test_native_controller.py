@@ -594,7 +594,7 @@ def test_step_cost_through_fmpy(law, make_native):
 
 def test_python_is_not_needed_to_run_it(unzipped, tmp_path):
     """A process with no Python in it: a C host dlopens the FMU and runs the closed-loop
-    calling sequence (fmi_tooling.md §4.2)."""
+    calling sequence (FMI 2.0.4 §4.2.4)."""
     if shutil.which("gcc") is None:
         pytest.skip("gcc is not installed")
     from fgds_fmu.fmu.build import FMI_HEADERS_DIR

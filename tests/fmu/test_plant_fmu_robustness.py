@@ -1,6 +1,6 @@
 """Bad calls and bad values: each gets an error status and a log line that says why, never a
 crash. Plus memory over instantiate/free cycles, the FMU state round trip and resource
-URIs (fmi_tooling.md §4.4, §7)."""
+URIs (FMI 2.0.4 §2.1.5, fmi2Instantiate)."""
 from __future__ import annotations
 
 import ctypes

@@ -1,6 +1,6 @@
 /* The FMI 2.0 co-simulation API, once for every native model (see fmu_model.h).
  *
- * Rules implemented here (FMI 2.0.4 §2.1, §4.2; fmi_tooling.md §4.4):
+ * Rules implemented here (FMI 2.0.4 §2.1, §2.2.7, §4.2):
  * - every call checks the FMU state it is made in; a call in the wrong state, a bad
  *   argument or a failed model hook returns fmi2Error, logs why, and puts the instance
  *   into the error state (only get, FMU-state restore, reset and free remain possible);
@@ -153,7 +153,7 @@ static int hex_digit(char c) {
 
 /* The local path of a file URI, percent-decoded, or NULL (with *why set) if `uri` is not
  * one. Accepts file:///path, file://localhost/path and the file:/path form some importers
- * pass (fmi_tooling.md §7 item 12). */
+ * pass (FMI 2.0.4 §2.1.5, fmi2Instantiate: a file URI with or without the authority). */
 static char *path_from_uri(ModelInstance *comp, const char *uri, const char **why) {
     const char *p;
     char *path, *out;

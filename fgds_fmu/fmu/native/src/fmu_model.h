@@ -16,7 +16,8 @@
  * derived_constants), which a MODEL_VARIABLES row may name instead of a literal.
  *
  * The whole FMU state is one POD (ModelState), which makes fmi2Get/SetFMUstate and
- * serialization a memcpy (fmi_tooling.md §6(b)).
+ * serialization a memcpy, as in modelica/Reference-FMUs src/cosimulation.c
+ * (docs/design.md §3).
  */
 #ifndef FMU_MODEL_H
 #define FMU_MODEL_H
