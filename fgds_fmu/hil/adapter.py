@@ -7,7 +7,7 @@ it takes the newest complete feedback sample, converts it through ``psm_io.json`
 24-bit encoder unwrapped), calls ``controller.step`` and sends the efforts as DAC bits.
 
 Velocity: the firmware's encoder velocity by default (the dVRK's ``velocity_source``
-FIRMWARE for Classic PSM joints 1-3, ``shared/reference/dvrk_psm.md`` §3.3), or with
+FIRMWARE for Classic PSM joints 1-3 in dvrk-io-config-generator.py), or with
 ``velocity="software"`` a finite difference of the unwrapped positions over the
 amplifier's timestamps, low-pass filtered at ``velocity_cutoff_hz``.
 
@@ -21,9 +21,9 @@ It disables -- sends amplifier-off with zero current until STATUS confirms the a
 then stops commanding -- when
 
 * no complete feedback sample arrived for ``feedback_timeout`` (20 ms, the dVRK host's
-  receive timeout, ``shared/reference/can_hil.md`` §4.1),
+  receive timeout, mechatronics-software ``EthBasePort`` ReceiveTimeout),
 * a joint's tracking error exceeds dVRK's ``p_measured_setpoint_tolerance``
-  (0.5 rad, 0.5 rad, 0.05 m; ``dvrk_psm.md`` §3.2),
+  (0.5 rad, 0.5 rad, 0.05 m; sawIntuitiveResearchKit ``share/pid/sawControllersPID-PSM.json``),
 * the amplifier reports an amplifier off while enabled (watchdog, safety check),
 * enabling did not complete within ``enable_timeout``, or the controller rejects its input.
 
@@ -47,9 +47,10 @@ from .link import AxisRequest, BoardRequest, Reading, protocol_of
 from .timing import RoundTripMeter
 from .transport import Transport
 
-#: dVRK p_measured_setpoint_tolerance of the PSM joints 1-3 (dvrk_psm.md §3.2).
+#: dVRK p_measured_setpoint_tolerance of the PSM joints 1-3 (jhu-dvrk/sawIntuitiveResearchKit
+#: share/pid/sawControllersPID-PSM.json).
 TRACKING_TOLERANCE = (0.5, 0.5, 0.05)
-#: The dVRK host's receive timeout (can_hil.md §4.1).
+#: The dVRK host's receive timeout (mechatronics-software EthBasePort, ReceiveTimeout 0.02 s).
 FEEDBACK_TIMEOUT_S = 0.020
 VELOCITY_SOURCES = ("firmware", "software")
 

@@ -7,7 +7,7 @@ checks that the tables below match it signal for signal):
 * payload bits 0-47 carry the fields, little-endian (Intel) bit numbering as in the DBC;
   bits not assigned to a field are reserved: sent as 0 and rejected if set, so a peer with
   another layout is caught instead of decoded into plausible values
-  (``shared/reference/can_hil.md`` §4.2, the EPOS4 PDO-mapping lesson);
+  (a PDO-mapping mismatch raises no error anywhere: ``docs/design.md``);
 * byte 6 = 8-bit rolling sequence counter of the stream (one stream per ID);
 * byte 7 = CRC-8/SAE-J1850 over the 11-bit ID as 2 bytes big-endian and bytes 0-6.
 
@@ -27,14 +27,14 @@ from .crc import CRC8_INIT, CRC8_XOROUT, crc8_update
 
 DLC = 8
 MAX_STANDARD_ID = 0x7FF
-NUM_CHANNELS = 4          # a QLA has 4 motor channels (dvrk_psm.md §4.1)
+NUM_CHANNELS = 4          # a QLA has 4 motor channels (mechatronics-software AmpIO::InitBoard)
 SEQ_BITS = 8
 _SEQ_SHIFT = 48           # byte 6
 _FIELD_BITS = 48          # bytes 0-5
 
 
 class ControlMode(enum.IntEnum):
-    """Motor control mode (MOTOR_STATUS / DAC quadlet bits 27:24, dvrk_psm.md §4.2-4.3)."""
+    """Motor control mode (MOTOR_STATUS / DAC quadlet bits 27:24, firmware MotorChannelQLA.v)."""
 
     CURRENT = 0
     VOLTAGE = 1
@@ -199,7 +199,7 @@ _ENC_SIGNALS = (
     Signal("overflow", "ENC_OVERFLOW", 24, 1, "bool"),
     Signal("velocity", "ENC_VELOCITY", 25, 23, "sint"),
 )
-# Bits 32-47 are MOTOR_STATUS bits 16-31 (dvrk_psm.md §4.2); bit 46 (bit 30,
+# Bits 32-47 are MOTOR_STATUS bits 16-31 (firmware MotorChannelQLA.v); bit 46 (bit 30,
 # amp_disable_error) exists on the DQLA only and stays reserved on a QLA.
 _ADC_SIGNALS = (
     Signal("pot", "POT", 0, 16, "uint"),
@@ -225,7 +225,7 @@ MESSAGES: tuple[MessageSpec, ...] = (
     )),
     *(MessageSpec(f"QLA_COMMAND_CH{ch}", 0x1 + ch, ChannelCommand, ch, True, _COMMAND_SIGNALS)
       for ch in range(1, NUM_CHANNELS + 1)),
-    # Bits 0-31 are the STATUS register bits 0-31 (dvrk_psm.md §4.2 STATUS table).
+    # Bits 0-31 are the STATUS register bits 0-31 (firmware BoardRegs-QLA.v; docs/dvrk_protocol.md).
     MessageSpec("QLA_STATUS", 0x6, Status, 0, False, (
         Signal("amp_enabled", "AMP_ENABLED", 0, 4, "uint"),
         Signal("safety_amp_disable", "SAFETY_AMP_DISABLE", 4, 4, "uint"),

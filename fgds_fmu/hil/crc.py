@@ -2,11 +2,11 @@
 
 * CRC-8/SAE-J1850 protects every CAN frame: polynomial 0x1D, init 0xFF, no reflection,
   final XOR 0xFF; check value ``crc8_sae_j1850(b"123456789") == 0x4B``. It is the CRC of
-  AUTOSAR E2E profile 1 (``shared/reference/can_hil.md`` §4.3, rule 1).
+  AUTOSAR E2E profile 1 (AUTOSAR_PRS_E2EProtocol; ``docs/design.md``).
 * The IEEE-1394 CRC-32 protects the FireWire packets carried in UDP. The dVRK library
   computes it as a standard reflected CRC-32 over *bit-reversed* bytes, bit-reverses the
   32-bit result and stores it byte-swapped, i.e. big-endian on the wire like every other
-  quadlet (``shared/reference/dvrk_psm.md`` §4.5, ``EthBasePort.cpp``). That equals the
+  quadlet (jhu-cisst/mechatronics-software ``EthBasePort.cpp``, ``make_qread_packet``). That equals the
   MSB-first CRC-32 with polynomial 0x04C11DB7, init and final XOR 0xFFFFFFFF
   (catalogued as CRC-32/BZIP2, check value 0xFC891918) -- derived, and tested.
 """

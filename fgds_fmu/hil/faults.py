@@ -15,7 +15,7 @@ The probabilities are independent per frame and the random draws do not depend o
 outcome, so the same seed and the same traffic give the same faults. Time is whatever
 ``now()`` returns: pass the simulation clock in a lock-step loop; the default is the wall
 clock in seconds since the injector was created. This is the seeded fault-injecting
-bridge of ``shared/reference/can_hil.md`` §5, as a transport wrapper.
+bridge between two buses, as a transport wrapper (``docs/design.md``).
 """
 from __future__ import annotations
 

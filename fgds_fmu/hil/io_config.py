@@ -1,6 +1,6 @@
 """IO configuration of the PSM (``interfaces/psm_io.json``) and the wire conversions it defines.
 
-The conversion chain is sawRobotIO1394's (``shared/reference/dvrk_psm.md`` §3.3):
+The conversion chain is sawRobotIO1394's (jhu-saw/sawRobotIO1394 ``mtsRobot1394.cpp``):
 
 * command:  effort (N·m | N) -> current (A) = effort · effort_to_current
             -> DAC bits = current · current_to_bits.scale + current_to_bits.offset,
@@ -32,21 +32,21 @@ from . import INTERFACES_DIR
 
 DEFAULT_IO_CONFIG = INTERFACES_DIR / "psm_io.json"
 
-#: FPGA system clock (dvrk_psm.md §0, ``AmpIO.cpp``).
+#: FPGA system clock (jhu-cisst/mechatronics-software ``AmpIO.cpp``).
 SYSCLK_HZ = 49.152e6
-#: Watchdog tick = 256 sysclk periods = 5.208333 µs (§4.4, ``BoardRegs.v``).
+#: Watchdog tick = 256 sysclk periods = 5.208333 µs (firmware ``BoardRegs.v``).
 WATCHDOG_TICK_S = 256.0 / SYSCLK_HZ
 WATCHDOG_MAX_TICKS = 0xFFFF
-#: 16-bit DAC and ADCs (§0).
+#: 16-bit DAC and ADCs (``AmpIO.h``).
 ADC_DAC_MAX = 0xFFFF
-#: Nominal amplifier gain: 2**15 bits per 6.25 A full scale (§3.3, config generator).
+#: Nominal amplifier gain: 2**15 bits per 6.25 A full scale (dvrk-io-config-generator.py).
 NOMINAL_BITS_PER_AMP = 2**15 / 6.25
 FULL_SCALE_CURRENT_A = 6.25
-#: 24-bit encoder counter preloaded at mid-range; bit 24 is the overflow flag (§0, §4.2).
+#: 24-bit encoder counter preloaded at mid-range; bit 24 is the overflow flag (``AmpIO.h``, ``ENC_MIDRANGE``).
 ENCODER_BITS = 24
 ENCODER_MASK = (1 << ENCODER_BITS) - 1
 ENCODER_MIDRANGE = 0x800000
-#: Encoder period register: 26 bits of sysclk ticks for one full cycle = 4 counts (§4.2).
+#: Encoder period register: 26 bits of sysclk ticks for one full cycle = 4 counts (``AmpIO.h``).
 ENCODER_PERIOD_MAX = (1 << 26) - 1
 COUNTS_PER_ENCODER_CYCLE = 4
 
@@ -223,7 +223,7 @@ def encoder_period_to_counts_per_s(ticks: int, direction: bool, overflow: bool,
 
     v = 4 counts / (ticks / 49.152 MHz), negative when the direction bit is 0, and 0 when
     the period overflowed (too slow to measure) or the direction just changed
-    (§4.2; ``EncoderVelocity.cpp``, which also treats a zero period as one tick).
+    (mechatronics-software ``EncoderVelocity.cpp``, which also treats a zero period as one tick).
     """
     ticks = _word(ticks, ENCODER_PERIOD_MAX, "encoder period")
     if overflow or direction_change:
@@ -443,7 +443,7 @@ def _actuator(obj: Any, where: str) -> ActuatorIo:
 
 
 def _check_actuator(act: ActuatorIo, w_drive: str, w_enc: str) -> None:
-    """The redundant values must agree (§0 key table, §3.3 generator formulas): a typo in
+    """The redundant values must agree (dvrk-io-config-generator.py formulas): a typo in
     one of them would otherwise silently scale a command or a measurement."""
     direction = act.direction
     for key, value in (("gear_ratio", act.gear_ratio),

@@ -6,7 +6,7 @@ another process or a real link), so that "virtual", "udp" or any python-can inte
 one string apart.
 
 UDP addresses: everything binds to 127.0.0.1 unless told otherwise. The FPGA's port is
-1394 (``shared/reference/dvrk_psm.md`` §4.5): a stand-alone emulated amplifier binds
+1394 (mechatronics-software ``EthUdpPort.cpp``; ``docs/dvrk_protocol.md``): a stand-alone emulated amplifier binds
 127.0.0.1:1394 when that port is free and an ephemeral port otherwise (it says which); an
 adapter needs the amplifier's address as its peer. In one process both sides bind
 ephemeral ports.

@@ -2,9 +2,9 @@
 
 * :class:`Periodic`: sleep until an absolute deadline t0 + k·T; a cycle that ends after
   its next deadline is an overrun and the missed deadlines are skipped, never run back to
-  back (python-can's ``send_periodic`` bursts after stalls, ``shared/reference/can_hil.md``
-  §1.4, §6.3). It never busy-waits: a spinning thread would starve the other HIL thread
-  for a whole GIL switch interval (§1.8).
+  back (python-can's ``send_periodic`` sends every missed frame at once after a stall,
+  hardbyte/python-can ``can/broadcastmanager.py``). It never busy-waits: a spinning thread
+  would starve the other HIL thread for a whole GIL switch interval (``sys.setswitchinterval``).
 * :class:`RoundTripMeter`: the time from the message that opens an exchange to the answer.
 """
 from __future__ import annotations

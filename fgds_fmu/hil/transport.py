@@ -3,7 +3,7 @@
 A transport moves opaque frames: :class:`~fgds_fmu.hil.can_codec.CanFrame` over CAN, the
 UDP payload (``bytes``) over Ethernet. ``recv(timeout)`` returns ``None`` when nothing
 arrived in time (``timeout`` in s; ``None`` waits forever, ``0`` polls). As with
-python-can's ``BusABC`` (``shared/design/STYLE.md``) the interface is defined once and the
+python-can's ``BusABC`` (hardbyte/python-can ``can/bus.py``) the interface is defined once and the
 virtual bus of the tests and a real interface are the same code path.
 """
 from __future__ import annotations
@@ -93,7 +93,7 @@ class CanTransport(Transport[CanFrame]):
 
     ``CanTransport("virtual", "hil-test-1")`` in tests, ``CanTransport("socketcan", "can0")``
     on hardware; ``bus_kwargs`` go to ``can.Bus`` unchanged. Frames are always sent with
-    ``is_extended_id=False`` (python-can defaults to extended IDs, ``can_hil.md`` §1.6);
+    ``is_extended_id=False`` (python-can's ``can.Message`` defaults to extended IDs);
     received extended, remote, error and FD frames are not part of this protocol and are
     dropped and counted.
     """

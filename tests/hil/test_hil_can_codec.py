@@ -7,7 +7,7 @@ import pytest
 from fgds_fmu.hil.can_codec import (MESSAGES, AdcFeedback, ChannelCommand, ControlMode,
                                     EncoderFeedback, FrameError, QlaCanCodec, Status)
 
-BOARD = 6   # PSM1 (dvrk_psm.md §0)
+BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json)
 
 
 def _reason(codec, arbitration_id, data):

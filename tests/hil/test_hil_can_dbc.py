@@ -6,9 +6,9 @@ import pytest
 from fgds_fmu.hil.can_codec import (COMMON_SIGNALS, MESSAGES, ControlMode, QlaCanCodec,
                                     frame_id)
 
-BOARD = 6   # PSM1 (dvrk_psm.md §0); the DBC is written for this board
+BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json); the DBC is written for this board
 
-# Physical scalings the DBC must carry (dvrk_psm.md §0, §4.2, §4.4).
+# Physical scalings the DBC must carry (psm_io.json, AmpIO.h, BoardRegs.v).
 SYSCLK_HZ = 49.152e6
 EXPECTED_SCALING = {
     "WATCHDOG_PERIOD": (256 / SYSCLK_HZ, 0.0, "s"),
@@ -145,7 +145,7 @@ def test_cantools_physical_values(dbc, can_codec):
 
 
 def test_watchdog_default_is_30_ms(dbc, can_codec):
-    # 0x1680 ticks = 30 ms (dvrk_psm.md §4.4).
+    # 0x1680 ticks = 30 ms (BoardRegs.v reset value).
     frame = can_codec.encode_board_control(seq=0, watchdog_mask=True, watchdog_period=0x1680)
     physical = dbc.decode_message(frame.arbitration_id, frame.data)
     assert physical["WATCHDOG_PERIOD"] == pytest.approx(0.030, abs=1e-12)

@@ -9,7 +9,7 @@ from fgds_fmu.hil.crc import crc8_sae_j1850, crc8_update, crc32_1394
 
 
 def test_crc8_check_value():
-    # Catalogued check value of CRC-8/SAE-J1850 (can_hil.md §4.3: "0x4B verified").
+    # Catalogued check value of CRC-8/SAE-J1850 (the CRC catalogue's check value 0x4B).
     assert crc8_sae_j1850(b"123456789") == 0x4B
 
 
@@ -62,7 +62,7 @@ def test_crc32_check_value_and_bitwise_reference(ref):
 
 
 def test_crc32_follows_the_dvrk_recipe():
-    """dvrk_psm.md §4.5: reflected crc32 table over bit-reversed bytes, BitReverse32 of the
+    """mechatronics-software EthBasePort.cpp: reflected crc32 table over bit-reversed bytes, BitReverse32 of the
     result. Written out literally here, separately from the implementation."""
     def bit_reverse(value, width):
         return int(f"{value:0{width}b}"[::-1], 2)

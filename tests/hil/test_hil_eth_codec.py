@@ -1,4 +1,4 @@
-"""FireWire-over-UDP codec against interfaces/qla_ethernet.json and dvrk_psm.md §4."""
+"""FireWire-over-UDP codec against interfaces/qla_ethernet.json and the host library's layout (docs/dvrk_protocol.md)."""
 import json
 
 import numpy as np
@@ -9,7 +9,7 @@ from fgds_fmu.hil.crc import crc32_1394
 from fgds_fmu.hil.eth_codec import (BlockReadRequest, BlockWrite, EthLayout, ExtraData,
                                     PacketError, QlaEthCodec, QuadletWrite, RealtimeRead)
 
-BOARD = 6   # PSM1 (dvrk_psm.md §0)
+BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json)
 
 
 def _status(layout, board=BOARD, channels=4, **flags):
@@ -46,7 +46,7 @@ RESPONSE_CRC = [(0, 16), (20, 148)]
 
 
 def test_layout_matches_the_reference(eth_layout):
-    # dvrk_psm.md §4.2: the Rev 8/9 QLA block read, quadlet by quadlet.
+    # The Rev 8/9 QLA block read, quadlet by quadlet (mechatronics-software AmpIO.h).
     expected_read = {("TIMESTAMP", 0): 0, ("STATUS", 0): 1, ("DIGIO", 0): 2, ("TEMP", 0): 3}
     for base, name in ((4, "ADC"), (8, "ENC_POSITION"), (12, "ENC_PERIOD"), (16, "QTR1"),
                        (20, "QTR5"), (24, "RUN_COUNTER"), (28, "MOTOR_STATUS")):

@@ -15,7 +15,7 @@ from fgds_fmu.hil.frame_log import FrameLog, LoggedTransport
 from fgds_fmu.hil.transport import CanTransport
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-BOARD = 6   # PSM1 (dvrk_psm.md §0)
+BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json)
 
 
 def _frames(n):

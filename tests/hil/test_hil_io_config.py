@@ -12,7 +12,7 @@ from fgds_fmu.hil.io_config import (ENCODER_MIDRANGE, EncoderUnwrapper,
 
 
 def test_values_of_the_reference_key_table(io_config):
-    # dvrk_psm.md §0 key table and §4.4.
+    # sawRobotIO1394-PSM1-28007.json (tests/data/sawrobotio) and BoardRegs.v.
     assert io_config.board_id == 6
     assert io_config.watchdog_ticks == 0x1680
     assert io_config.current_safety_max_error_bits == 0x900
@@ -87,7 +87,7 @@ def test_out_of_range_wire_values_are_rejected(io_config):
             convert(bad)
 
 
-# Soft joint limits, dvrk_psm.md §0.
+# Soft joint limits (dvrk-io-config-generator.py, Classic PSM).
 JOINT_RANGES = ((-1.588, 1.588), (-0.925025, 0.925025), (0.0, 0.240))
 
 
@@ -126,7 +126,7 @@ def test_encoder_unwrapping_across_many_wraps():
 
 def test_velocity_conversions(io_config):
     yaw = io_config.actuators[0]
-    # 90 deg/s on the yaw joint (dvrk_psm.md §0 trajectory limit).
+    # 90 deg/s on the yaw joint (mtsIntuitiveResearchKitPSM.cpp trajectory limit).
     counts_per_s = yaw.velocity_to_counts_per_s(math.radians(90))
     assert yaw.counts_per_s_to_velocity(counts_per_s) == pytest.approx(math.radians(90))
     ticks, direction, overflow = counts_per_s_to_encoder_period(counts_per_s)
