@@ -436,18 +436,8 @@ class QlaEthCodec:
     def encode_block_write(self, tl: int, dac: Sequence[int], control: int, *,
                            no_forward: bool = True) -> bytes:
         """Real-time block write: ``dac`` = 4 DAC_COMMAND quadlets, ``control`` = BOARD_CONTROL."""
-        if len(dac) != NUM_CHANNELS:
-            raise ValueError(f"dac needs {NUM_CHANNELS} quadlets, got {len(dac)}")
-        quadlets = [0] * self.layout.write_quadlets
-        quadlets[self._write_header_index] = self._write_header_value
-        for channel, (index, word) in enumerate(zip(self._write_dac_index, dac), start=1):
-            what = f"DAC_COMMAND channel {channel}"
-            quadlets[index] = self._checked_value(self._dac, word, what)
-            self._check_mode(quadlets[index], what)
-        quadlets[self._write_control_index] = self._checked_value(self._board, control,
-                                                                  "BOARD_CONTROL")
+        data = self.pack_write_block(dac, control)
         header = self._request_q0(tl, "BWRITE") + self._request_q1_bytes + self._write_tail
-        data = self._write_struct.pack(*quadlets)
         return (self._control_word(no_forward) + header + _U32.pack(crc32_1394(header))
                 + data + _U32.pack(crc32_1394(data)))
 
@@ -518,17 +508,8 @@ class QlaEthCodec:
 
     def encode_block_read_response(self, tl: int, data: RealtimeRead, extra: ExtraData) -> bytes:
         """FPGA side: the response to a block read request with transaction label ``tl``."""
-        quadlets = [0] * self.layout.read_quadlets
-        scalars, per_channel = self._read_order
-        for index, value in zip(scalars, data[:len(scalars)]):
-            quadlets[index] = value
-        for indices, values in zip(per_channel, data[len(scalars):]):
-            if len(values) != NUM_CHANNELS:
-                raise ValueError(f"per-channel quadlets need {NUM_CHANNELS} values, got {values!r}")
-            for index, value in zip(indices, values):
-                quadlets[index] = value
+        payload = self.pack_realtime_read(data)
         try:
-            payload = self._read_struct.pack(*quadlets)
             trailer = _EXTRA.pack(*extra)
         except struct.error as exc:
             raise ValueError(f"block read response value out of range: {exc}") from None

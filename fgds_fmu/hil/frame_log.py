@@ -1,7 +1,7 @@
 """CAN frame logging that keeps what was logged when a run is interrupted.
 
-The format follows the file suffix, through ``can.Logger`` (hardbyte/python-can ``can/io/logger.py``
-): ``.log`` (candump ``-L``, the default), ``.asc`` (Vector ASCII) or ``.blf``
+The format follows the file suffix, through ``can.Logger`` (hardbyte/python-can
+``can/io/logger.py``): ``.log`` (candump ``-L``, the default), ``.asc`` (Vector ASCII) or ``.blf``
 (Vector binary). After every frame the writer's file buffer is flushed to the OS, so a
 process killed even by SIGKILL leaves every logged frame on disk for ``.log`` and
 ``.asc`` (tested). That is not fsync: a power loss can still lose the page cache.
