@@ -17,6 +17,9 @@ pinocchio, python-can, fmpy or dask until a command runs, and the HIL commands' 
 """
 from __future__ import annotations
 
+from .errors import UsageError  # noqa: F401 - re-exported: fgds_fmu.cli.UsageError
+
+
 import argparse
 import os
 import signal
@@ -34,11 +37,6 @@ HIL_COMMANDS = {
 _INTERRUPTIBLE = ("simulate", "cosim", "sweep")
 #: table2: shortest run (s) whose RMS errors mean something (100 control periods).
 TABLE2_MIN_DURATION = 0.1
-
-
-class UsageError(ValueError):
-    """A bad argument found after parsing (a value out of range for this command, a
-    combination, an output that cannot be written): exit 2, like argparse's own errors."""
 
 
 class Terminated(KeyboardInterrupt):

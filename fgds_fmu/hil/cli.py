@@ -19,7 +19,37 @@ import json
 import sys
 import threading
 
+from ..errors import UsageError
+
 _CONTROLLERS = ("fgds", "ctm", "pid")
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 0 <= value <= 0xFFFF:
+        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {value}")
+    return value
+
+
+def _ipv4(text: str) -> str:
+    import ipaddress
+    try:
+        return str(ipaddress.IPv4Address(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an IPv4 address: {text!r}") from None
+
+
+def _priority(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 1 <= value <= 99:
+        raise argparse.ArgumentTypeError(f"must be 1..99, got {value}")
+    return value
 
 
 def _positive_float(text: str) -> float:
@@ -77,18 +107,19 @@ def add_commands(subparsers) -> None:
         "amp", help="only the emulated amplifier, for another process or tool",
         description="Run the emulated QLA amplifier with the PSM plant in real time.")
     _common(a, duration_default=None, transport="udp")
-    a.add_argument("--ip", default="127.0.0.1",
+    a.add_argument("--ip", default="127.0.0.1", type=_ipv4,
                    help="udp: the address the host is given (-pudp:IP); with firmware 9 board "
                         "b answers at IP + b in the last byte (default 127.0.0.1: boards 6 "
                         "and 7 at 127.0.0.7 and 127.0.0.8)")
-    a.add_argument("--port", type=int, default=1394, help="udp port (default 1394, the FPGA's)")
+    a.add_argument("--port", type=_port, default=1394,
+                   help="udp port (default 1394, the FPGA's)")
     a.add_argument("--firmware", type=int, choices=(8, 9), default=9,
                    help="udp: firmware revision emulated: 9 Ethernet-only network (default), "
                         "8 Ethernet/FireWire bridge (one hub at IP)")
     a.add_argument("--no-broadcast", action="store_true",
                    help="udp: do not listen on the subnet broadcast and multicast addresses "
                         "(the project's adapter does not need them; a real host does)")
-    a.add_argument("--rt-priority", type=int, metavar="N",
+    a.add_argument("--rt-priority", type=_priority, metavar="N",
                    help="run under SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE): a "
                         "real FPGA answers in microseconds, a Python emulator on a busy "
                         "machine can be descheduled for longer than the host's 20 ms timeout")
@@ -110,7 +141,7 @@ def add_commands(subparsers) -> None:
                     "link: the same code on virtual, socketcan, pcan, ... or a UDP socket.")
     _common(d, duration_default=10.0, transport="udp")
     d.add_argument("--bind", help="UDP HOST:PORT (default 127.0.0.1, ephemeral port)")
-    d.add_argument("--ip", help="udp: the controller box's address, as given to the dVRK host "
+    d.add_argument("--ip", type=_ipv4, help="udp: the controller box's address, as given to the dVRK host "
                                 "library (-pudp:IP, real default 169.254.0.100); the board "
                                 "answers at IP + board ID, port 1394 (firmware Rev 9)")
     d.add_argument("--peer", help="udp: HOST:PORT of the board itself, instead of --ip")
@@ -284,7 +315,7 @@ def cmd_adapter(args) -> int:
 
     meter = RoundTripMeter() if args.transport == "udp" else None
     if args.assign_ip and args.ip is None:
-        raise ValueError("--assign-ip needs --ip (the address to give the boards)")
+        raise UsageError("--assign-ip needs --ip (the address to give the boards)")
     io = load_io_config(args.io_config) if args.io_config else None
     adapter = open_adapter(args.transport, channel=args.channel, bind=args.bind,
                            peer=args.peer, ip=args.ip, controller=args.controller,
@@ -334,6 +365,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except UsageError as exc:
+        print(f"fgds {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     except (ValueError, OSError) as exc:
         print(f"fgds {args.command}: error: {exc}", file=sys.stderr)
         return 1

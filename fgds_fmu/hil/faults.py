@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Literal, TypeVar
 
+from ..errors import UsageError
 from .can_codec import CanFrame
 from .transport import Transport, _deadline, _remaining
 
@@ -54,22 +55,22 @@ class FaultSpec:
         for name in _PROBABILITIES:
             p = getattr(self, name)
             if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
-                raise ValueError(f"{name} must be a probability in [0, 1], got {p!r}")
+                raise UsageError(f"{name} must be a probability in [0, 1], got {p!r}")
         if self.delay_frames is not None and self.delay_s is not None:
-            raise ValueError("give delay_frames or delay_s, not both")
+            raise UsageError("give delay_frames or delay_s, not both")
         if self.delay_frames is not None and (isinstance(self.delay_frames, bool) or
                                               not isinstance(self.delay_frames, int) or
                                               self.delay_frames < 1):
-            raise ValueError(f"delay_frames must be an integer >= 1, got {self.delay_frames!r}")
+            raise UsageError(f"delay_frames must be an integer >= 1, got {self.delay_frames!r}")
         if self.delay_s is not None and not (math.isfinite(self.delay_s) and self.delay_s > 0):
-            raise ValueError(f"delay_s must be > 0 s, got {self.delay_s!r}")
+            raise UsageError(f"delay_s must be > 0 s, got {self.delay_s!r}")
         if isinstance(self.corrupt_bits, bool) or not isinstance(self.corrupt_bits, int) \
                 or self.corrupt_bits < 1:
-            raise ValueError(f"corrupt_bits must be an integer >= 1, got {self.corrupt_bits!r}")
+            raise UsageError(f"corrupt_bits must be an integer >= 1, got {self.corrupt_bits!r}")
         for start, duration in self.blackouts:
             if not (math.isfinite(start) and start >= 0 and math.isfinite(duration)
                     and duration > 0):
-                raise ValueError(f"blackout needs start >= 0 s and duration > 0 s, "
+                raise UsageError(f"blackout needs start >= 0 s and duration > 0 s, "
                                  f"got {start!r}@{duration!r}")
 
     @classmethod
@@ -84,28 +85,28 @@ class FaultSpec:
         for item in text.split(","):
             key, sep, value = (part.strip() for part in item.partition("="))
             if not sep or not key or not value:
-                raise ValueError(f"fault spec item {item.strip()!r} is not key=value "
+                raise UsageError(f"fault spec item {item.strip()!r} is not key=value "
                                  f"(in {text!r})")
             if key == "blackout":
                 start, at, duration = value.partition("@")
                 if not at:
-                    raise ValueError(f"blackout={value!r}: expected start@duration in s")
+                    raise UsageError(f"blackout={value!r}: expected start@duration in s")
                 blackouts.append((_float(start, "blackout start"),
                                   _float(duration, "blackout duration")))
                 continue
             if key in values:
-                raise ValueError(f"fault spec key {key!r} given twice (in {text!r})")
+                raise UsageError(f"fault spec key {key!r} given twice (in {text!r})")
             if key in _PROBABILITIES or key == "delay_s":
                 values[key] = _float(value, key)
             elif key in ("delay_frames", "corrupt_bits"):
                 try:
                     values[key] = int(value)
                 except ValueError:
-                    raise ValueError(f"{key}={value!r}: expected an integer") from None
+                    raise UsageError(f"{key}={value!r}: expected an integer") from None
             else:
                 known = sorted({*_PROBABILITIES, "delay_frames", "delay_s", "corrupt_bits",
                                 "blackout"})
-                raise ValueError(f"unknown fault spec key {key!r}; known: {known}")
+                raise UsageError(f"unknown fault spec key {key!r}; known: {known}")
         return cls(**values, blackouts=tuple(blackouts))  # type: ignore[arg-type]
 
     def __str__(self) -> str:
@@ -124,9 +125,9 @@ def _float(text: str, what: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"{what}={text!r}: expected a number") from None
+        raise UsageError(f"{what}={text!r}: expected a number") from None
     if not math.isfinite(value):
-        raise ValueError(f"{what}={text!r}: must be finite")
+        raise UsageError(f"{what}={text!r}: must be finite")
     return value
 
 
@@ -261,7 +262,7 @@ class FaultInjector(Transport[F]):
                  now: Callable[[], float] | None = None, direction: Direction = "send") -> None:
         super().__init__()
         if direction not in ("send", "recv", "both"):
-            raise ValueError(f"direction must be 'send', 'recv' or 'both', got {direction!r}")
+            raise UsageError(f"direction must be 'send', 'recv' or 'both', got {direction!r}")
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise TypeError(f"seed must be an int, not {type(seed).__name__}")
         self.spec = FaultSpec.parse(spec) if isinstance(spec, str) else spec

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 
 import can
 
+from ..errors import UsageError
+
 from .adapter import ControllerAdapter
 from .amplifier import EmulatedAmplifier
 from .faults import FaultInjector, FaultSpec
@@ -38,13 +40,13 @@ def parse_address(text: str, what: str) -> tuple[str, int]:
     """"HOST:PORT" -> (host, port); ValueError naming ``what``."""
     host, sep, port = str(text).rpartition(":")
     if not sep or not host:
-        raise ValueError(f"{what} {text!r} is not HOST:PORT")
+        raise UsageError(f"{what} {text!r} is not HOST:PORT")
     try:
         number = int(port)
     except ValueError:
-        raise ValueError(f"{what} {text!r}: port {port!r} is not a number") from None
+        raise UsageError(f"{what} {text!r}: port {port!r} is not a number") from None
     if not 0 <= number <= 0xFFFF:
-        raise ValueError(f"{what} {text!r}: port must be 0..65535")
+        raise UsageError(f"{what} {text!r}: port must be 0..65535")
     return host, number
 
 
@@ -69,7 +71,7 @@ def amplifier_bind(bind: str | None) -> tuple[str, int]:
 def can_transport(interface: str, channel) -> CanTransport:
     """A python-can bus as a transport, with a one-line error if it cannot be opened."""
     if interface != "virtual" and channel is None:
-        raise ValueError(f"--channel is required for the python-can interface {interface!r}")
+        raise UsageError(f"--channel is required for the python-can interface {interface!r}")
     try:
         return CanTransport(interface, channel)
     except (can.CanError, ImportError, OSError) as exc:
@@ -80,7 +82,7 @@ def can_transport(interface: str, channel) -> CanTransport:
 def udp_transport(peer: str | tuple[str, int] | None, bind: tuple[str, int],
                   side: str) -> UdpTransport:
     if peer is None:
-        raise ValueError(f"--peer HOST:PORT (or --ip of the controller box) is required for "
+        raise UsageError(f"--peer HOST:PORT (or --ip of the controller box) is required for "
                          f"the {side} on UDP")
     peer = parse_address(peer, "--peer") if isinstance(peer, str) else peer
     try:
@@ -156,12 +158,12 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
     if not (rate > 0 and rate < float("inf")):
         raise ValueError(f"rate must be a finite number of Hz > 0, got {rate!r}")
     if log is not None and transport == "udp":
-        raise ValueError("--log records CAN frames; it needs a CAN transport, not udp")
+        raise UsageError("--log records CAN frames; it needs a CAN transport, not udp")
     specs = faults if isinstance(faults, dict) else {"to_amplifier": faults,
                                                      "to_adapter": faults}
     unknown = set(specs) - {"to_amplifier", "to_adapter"}
     if unknown:
-        raise ValueError(f"faults: unknown directions {sorted(unknown)}; use to_amplifier "
+        raise UsageError(f"faults: unknown directions {sorted(unknown)}; use to_amplifier "
                          f"and to_adapter")
     specs = {k: FaultSpec.parse(v) if isinstance(v, str) else v for k, v in specs.items()}
     period = 1.0 / rate
@@ -173,7 +175,7 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
     closables: list = []
     try:
         if protocol != "srw" and transport != "udp":
-            raise ValueError(f"--protocol {protocol} is a UDP protocol; it needs --transport udp")
+            raise UsageError(f"--protocol {protocol} is a UDP protocol; it needs --transport udp")
         host, amp = _transport_pair(transport, channel, io, broadcast=protocol != "srw")
         closables += [host, amp]
         if log is not None:
@@ -246,7 +248,7 @@ def fpga_transport(io: PsmIoConfig, ip: str | None, link_options: dict, *,
 
     boards = sorted({io.board_id, *(b for b, _ in getattr(io, "idle_actuators", ()))})
     if port is not None and not 0 <= port <= 0xFFFF:
-        raise ValueError(f"--port {port}: port must be 0..65535")
+        raise UsageError(f"--port {port}: port must be 0..65535")
     try:
         return FpgaUdpTransport(boards, ip or "127.0.0.1",
                                 firmware_version=link_options.get("firmware_version", 9),
@@ -282,7 +284,7 @@ def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
                 raise
     else:
         if capture is not None:
-            raise ValueError("--capture records UDP datagrams; it needs --transport udp")
+            raise UsageError("--capture records UDP datagrams; it needs --transport udp")
         link = can_transport(transport, channel)
     try:
         amplifier = EmulatedAmplifier(link, plant=plant, **options)
@@ -315,7 +317,7 @@ def open_adapter(transport: str, *, channel=None, bind: str | None = None,
             try:
                 peer = (board_address(ip, io.board_id), FPGA_PORT)
             except ValueError:
-                raise ValueError(f"--ip {ip!r} is not an IPv4 address") from None
+                raise UsageError(f"--ip {ip!r} is not an IPv4 address") from None
         address = parse_address(bind, "--bind") if bind is not None else ("127.0.0.1", 0)
         link = udp_transport(peer, address, "adapter")
     else:

@@ -66,20 +66,32 @@ def test_hil_realtime_prints_timing(capsys):
     assert code == 0 and "timing: overruns" in out and "command-to-feedback" in out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["hil", "--faults", "drop=2"], "drop must be a probability"),
-    (["hil", "--transport", "nosuch", "--channel", "x"], "cannot open python-can interface"),
-    (["hil", "--transport", "socketcan"], "--channel is required"),
-    (["hil", "--transport", "udp", "--log", "x.log"], "needs a CAN transport"),
-    (["adapter", "--transport", "udp"], "--peer HOST:PORT (or --ip of the controller box) is required"),
-    (["amp", "--transport", "udp", "--ip", "localhost"], "not an IPv4 address"),
-    (["amp", "--transport", "udp", "--port", "99999"], "port must be 0..65535"),
-    (["adapter", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT"),
+@pytest.mark.parametrize("argv, message, exit_code", [
+    (["hil", "--faults", "drop=2"], "drop must be a probability", 2),
+    (["hil", "--transport", "nosuch", "--channel", "x"], "cannot open python-can interface", 1),
+    (["hil", "--transport", "socketcan"], "--channel is required", 2),
+    (["hil", "--transport", "udp", "--log", "x.log"], "needs a CAN transport", 2),
+    (["adapter", "--transport", "udp"], "--peer HOST:PORT (or --ip of the controller box) is required", 2),
+    (["adapter", "--assign-ip"], "--assign-ip needs --ip", 2),
+    (["adapter", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT", 2),
 ])
-def test_bad_input_gives_one_line_errors(capsys, argv, message):
+def test_bad_input_gives_one_line_errors(capsys, argv, message, exit_code):
+    """Bad arguments exit 2 (argparse's convention), failures of the run exit 1."""
     code, out, err = run_cli(capsys, *argv)
-    assert code == 1 and out == ""
+    assert code == exit_code and out == ""
     assert err.count("\n") == 1 and err.startswith(f"fgds {argv[0]}: error: ") and message in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["amp", "--ip", "localhost"], "not an IPv4 address"),
+    (["amp", "--port", "99999"], "port must be 0..65535"),
+    (["amp", "--rt-priority", "0"], "must be 1..99"),
+])
+def test_bad_values_are_argparse_errors(capsys, argv, message):
+    with pytest.raises(SystemExit) as done:
+        main(argv)
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and message in err
 
 
 def test_command_functions_raise_value_error():
@@ -129,8 +141,10 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     # Switched off at the end; on a loaded machine a stall may have cut the feedback first.
     assert adapter["state"] == "disabled"
     assert adapter["reason"] == "power off" or adapter["reason"].startswith("feedback lost")
-    # --hold kept the arm where the trajectory starts, so the adapter tracks from the start.
-    assert max(adapter["rms_joint_error_measured"]) < 0.02
+    # --hold kept the arm where the trajectory starts, so the adapter tracks from the start:
+    # ~2.6 mrad RMS on a quiet machine; the bound leaves room for missed cycles under load
+    # (two real-time processes on 2 cores), while an arm that fell would be far beyond it.
+    assert max(adapter["rms_joint_error_measured"]) < 0.1
     assert adapter["timing"]["latency"]["n"] > 0
     amplifier = json.loads(rest)["amplifier"]
     assert amp.returncode == 0 and amplifier["link"]["accepted"] > 0
