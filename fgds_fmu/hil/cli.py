@@ -52,6 +52,17 @@ def _priority(text: str) -> int:
     return value
 
 
+def _tolerance(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not three numbers: {text!r}") from None
+    if len(values) != 3 or not all(0 < v < float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"need three finite numbers > 0, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -96,6 +107,9 @@ def add_commands(subparsers) -> None:
                    help="e.g. drop=0.05,dup=0.05,reorder=0.05,corrupt=0.05,blackout=1@0.05")
     h.add_argument("--seed", type=int, default=0, help="fault injection seed (default 0)")
     h.add_argument("--log", help="write the adapter's CAN frames (.log candump, .asc, .blf)")
+    h.add_argument("--tracking-tolerance", type=_tolerance, metavar="YAW,PITCH,INS",
+                   help="rad,rad,m beyond which the adapter disables (default dVRK's "
+                        "0.5,0.5,0.05; the paper's CTM needs e.g. 1,1,0.1)")
     h.add_argument("--io-config", help="IO configuration (psm_io.json format or a "
                                        "sawRobotIO1394 JSON file; default psm_io.json)")
     h.add_argument("--protocol", choices=("srw", "srbw", "bqrw"), default="srw",
@@ -173,16 +187,21 @@ def cmd_hil(args) -> int:
     io = load_io_config(args.io_config) if args.io_config else None
     for note in getattr(io, "notes", ()):
         print(f"fgds hil: io config: {note}", file=sys.stderr)
+    adapter_options = ({"tracking_tolerance": args.tracking_tolerance}
+                       if args.tracking_tolerance else None)
     with open_session(args.transport, channel=args.channel, mode=args.mode, rate=args.rate,
                       controller=args.controller, plant=args.plant, faults=args.faults,
                       seed=args.seed, log=args.log, protocol=args.protocol,
-                      io_config=io) as session:
+                      io_config=io, adapter_options=adapter_options) as session:
         run = session.run(args.duration)
     summary = run.summary()
     summary.update(transport=args.transport, controller=args.controller, plant=args.plant)
+    failure = _hil_failure(summary)
     if args.json:
         print(json.dumps(summary, indent=2))
-        return 0
+        if failure:
+            print(f"fgds hil: error: {failure}", file=sys.stderr)
+        return 1 if failure else 0
     print(f"fgds hil: {run.mode}, {args.transport} ({run.protocol}), {args.controller}, "
           f"plant {args.plant}: {summary['cycles']} cycles at {args.rate:g} Hz")
     rms = summary["rms_joint_error"]
@@ -199,7 +218,22 @@ def cmd_hil(args) -> int:
         print(f"  injected {name.replace('_', ' ')}: {injected} of {counts['frames']} frames")
     if "timing" in summary:
         print("  " + _timing_line(summary["timing"]))
+    if failure:
+        print(f"fgds hil: error: {failure}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _hil_failure(summary: dict) -> str:
+    """Why the run failed at its job ("" if it did not): the loop disabled, or a link that
+    delivered nothing."""
+    if summary["disables"]:
+        t, reason = summary["disables"][0]
+        return f"the adapter disabled the loop at {t:.3f} s ({reason})"
+    for side in ("adapter", "amplifier"):
+        if summary[side]["link"]["accepted"] == 0:
+            return f"the {side} accepted no frame of {summary[side]['link']['received']}"
+    return ""
 
 
 def _counters_line(side: dict) -> str:
@@ -347,14 +381,23 @@ def cmd_adapter(args) -> int:
     summary = {"state": adapter.state.value, "reason": adapter.reason,
                "rms_joint_error_measured": rms, "adapter": adapter.counters_dict(),
                "timing": {**stats, "latency": meter.stats() if meter else None}}
+    # The run ends with the adapter's own power-off; any other disable, or no sample at
+    # all, means it failed at its job.
+    disabled = {k: v for k, v in summary["adapter"]["disables"].items() if k != "power off"}
+    failure = ("the adapter received no feedback" if not summary["adapter"]["fresh"] else
+               f"the adapter disabled the loop ({', '.join(disabled)})" if disabled else "")
     if args.json:
         print(json.dumps(summary, indent=2))
-        return 0
-    print(f"fgds adapter: {args.controller} on {args.transport}, {stats['cycles']} cycles; "
-          f"last state {summary['state']} ({summary['reason'] or 'no disable'})")
-    if rms:
-        print(f"  RMS joint error (measured) {rms[0]:.3e} rad {rms[1]:.3e} rad {rms[2]:.3e} m")
-    print("  adapter: " + _counters_line(summary["adapter"]))
+    else:
+        print(f"fgds adapter: {args.controller} on {args.transport}, {stats['cycles']} cycles; "
+              f"last state {summary['state']} ({summary['reason'] or 'no disable'})")
+        if rms:
+            print(f"  RMS joint error (measured) {rms[0]:.3e} rad {rms[1]:.3e} rad "
+                  f"{rms[2]:.3e} m")
+        print("  adapter: " + _counters_line(summary["adapter"]))
+    if failure:
+        print(f"fgds adapter: error: {failure}", file=sys.stderr)
+        return 1
     return 0
 
 

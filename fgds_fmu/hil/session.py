@@ -191,9 +191,14 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
         realtime = mode == "realtime"
         amp_meter = RoundTripMeter() if realtime and transport != "udp" else None
         adapter_meter = RoundTripMeter() if realtime and transport == "udp" else None
+        options = dict(amplifier_options or {})
+        if transport == "udp" and to_host is not None and to_host.corrupt > 0:
+            # Real firmware sends zero CRCs: a corrupted response would pass the host. On a
+            # real link the UDP checksum drops such packets first; the injector corrupts
+            # after it, so the emulator fills in the CRCs and the host checks them.
+            options.setdefault("link_options", {"crc": True})
         amplifier = EmulatedAmplifier(amp, io_config=io, plant=plant, plant_params=plant_params,
-                                      q0=q0, clock=clock, meter=amp_meter,
-                                      **(amplifier_options or {}))
+                                      q0=q0, clock=clock, meter=amp_meter, **options)
         try:
             options = dict(adapter_options or {})
             if transport == "udp":

@@ -50,6 +50,19 @@ def test_hil_faults_on_udp_are_counted_on_both_sides(capsys):
     assert s["amplifier"]["link"]["rejected_total"] > 0 and s["adapter"]["link"]["lost"] > 0
 
 
+def test_a_run_that_failed_at_its_job_exits_1(capsys):
+    """A disabled loop or a link that carried nothing is a failure, said on one line."""
+    code, out, err = run_cli(capsys, "hil", "--controller", "ctm", "--duration", "2")
+    assert code == 1 and "RMS tip error" in out
+    assert err.strip().startswith("fgds hil: error: the adapter disabled the loop at 1.43")
+    code, _, err = run_cli(capsys, "hil", "--faults", "corrupt=1", "--duration", "0.3")
+    assert code == 1 and "disabled the loop" in err
+    # The CTM figures of the README need dVRK's tolerance widened: then it runs through.
+    code, _, _ = run_cli(capsys, "hil", "--controller", "ctm", "--duration", "2",
+                         "--tracking-tolerance", "1,1,0.1")
+    assert code == 0
+
+
 def test_hil_text_output_and_log(capsys, tmp_path):
     log = tmp_path / "run.log"
     code, out, _ = run_cli(capsys, "hil", "--duration", "0.1", "--plant", "fmu", "--log",
