@@ -124,7 +124,7 @@ run "fgds hil" 0 fgds hil --duration 0.3
 run "fgds hil --json" 0 sh -c "fgds hil --duration 0.2 --json | python -c 'import json, sys; json.load(sys.stdin)'"
 run "fgds hil --plant fmu --transport udp" 0 fgds hil --duration 0.3 --plant fmu --transport udp
 run "fgds hil --io-config (sawRobotIO1394 file)" 0 sh -c "fgds hil --duration 0.2 --io-config \"\$(python -c 'from fgds_fmu.resources import interface_path; print(interface_path(\"sawRobotIO1394-PSM1-fgds.json\"))')\""
-run "fgds amp + fgds adapter over UDP" 0 sh -c "fgds amp --port 41494 --no-broadcast --hold --duration 3 > amp.txt & sleep 1.5; fgds adapter --peer 127.0.0.7:41494 --rate 200 --duration 0.5; wait"
+run "fgds amp + fgds adapter over UDP" 0 sh -c "fgds amp --port 41494 --no-broadcast --hold --duration 3 > amp.txt & amp=\$!; sleep 1.5; fgds adapter --peer 127.0.0.7:41494 --rate 200 --duration 0.5; rc=\$?; wait \$amp && exit \$rc"
 run "fgds build-fmus needs --out-dir" err2 fgds build-fmus
 run "fgds cosim, missing SSP" err1 fgds cosim --ssp no_such.ssp
 run "fgds simulate, unwritable --out" err2 fgds simulate --out no_such_dir/run.csv
