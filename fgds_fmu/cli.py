@@ -17,7 +17,7 @@ pinocchio, python-can, fmpy or dask until a command runs, and the HIL commands' 
 """
 from __future__ import annotations
 
-from .errors import UsageError  # noqa: F401 - re-exported: fgds_fmu.cli.UsageError
+from .errors import Terminated, UsageError  # noqa: F401 - re-exported for callers
 
 
 import argparse
@@ -37,10 +37,6 @@ HIL_COMMANDS = {
 _INTERRUPTIBLE = ("simulate", "cosim", "sweep")
 #: table2: shortest run (s) whose RMS errors mean something (100 control periods).
 TABLE2_MIN_DURATION = 0.1
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that it unwinds like Ctrl-C (exit 143)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -531,8 +527,8 @@ def main(argv=None) -> int:
     parser = build_parser("hil" if command in HIL_COMMANDS else "")
     args = parser.parse_args(argv)
     name = f"fgds {args.command}"
-    if args.command not in HIL_COMMANDS:  # the HIL commands handle their signals themselves
-        signal.signal(signal.SIGTERM, _on_sigterm)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    if args.command not in HIL_COMMANDS:  # the HIL commands handle SIGINT themselves
         if args.command in _INTERRUPTIBLE:
             # Also when started with SIGINT ignored (a '&' job of a script): an explicit
             # SIGINT stops the run cleanly, with what it gathered written.

@@ -197,10 +197,15 @@ def cmd_hil(args) -> int:
     summary = run.summary()
     summary.update(transport=args.transport, controller=args.controller, plant=args.plant)
     failure = _hil_failure(summary)
+    interrupted = summary.get("timing", {}).get("interrupted")
+    if interrupted:
+        failure = ""
     if args.json:
         print(json.dumps(summary, indent=2))
         if failure:
             print(f"fgds hil: error: {failure}", file=sys.stderr)
+        if interrupted:
+            return 143 if interrupted == "SIGTERM" else 130
         return 1 if failure else 0
     print(f"fgds hil: {run.mode}, {args.transport} ({run.protocol}), {args.controller}, "
           f"plant {args.plant}: {summary['cycles']} cycles at {args.rate:g} Hz")
@@ -218,6 +223,10 @@ def cmd_hil(args) -> int:
         print(f"  injected {name.replace('_', ' ')}: {injected} of {counts['frames']} frames")
     if "timing" in summary:
         print("  " + _timing_line(summary["timing"]))
+    if interrupted:
+        print(f"fgds hil: interrupted ({interrupted}); the figures above are those gathered",
+              file=sys.stderr)
+        return 143 if interrupted == "SIGTERM" else 130
     if failure:
         print(f"fgds hil: error: {failure}", file=sys.stderr)
         return 1
@@ -294,12 +303,13 @@ def cmd_amp(args) -> int:
         print(f"fgds amp: io config: {note}", file=sys.stderr, flush=True)
     stop = threading.Event()
     timer = threading.Timer(args.duration, stop.set) if args.duration else None
+    interrupted = None
     try:
         if timer is not None:
             timer.start()
         serve_amplifier(amplifier, 1.0 / args.rate, stop)
-    except KeyboardInterrupt:
-        pass
+    except KeyboardInterrupt as exc:
+        interrupted = "SIGTERM" if type(exc).__name__ == "Terminated" else "SIGINT"
     finally:
         if timer is not None:
             timer.cancel()
@@ -310,6 +320,9 @@ def cmd_amp(args) -> int:
         print(json.dumps({"amplifier": counters, "trips": amplifier.trips}, indent=2))
     else:
         print("  amplifier: " + _counters_line(counters))
+    if interrupted:
+        # A stopped emulator is its normal end (it runs until stopped): say so, exit 0.
+        print(f"fgds amp: stopped ({interrupted})", file=sys.stderr)
     return 0
 
 
@@ -395,6 +408,10 @@ def cmd_adapter(args) -> int:
             print(f"  RMS joint error (measured) {rms[0]:.3e} rad {rms[1]:.3e} rad "
                   f"{rms[2]:.3e} m")
         print("  adapter: " + _counters_line(summary["adapter"]))
+    if stats.get("interrupted"):
+        print(f"fgds adapter: interrupted ({stats['interrupted']}) after {stats['cycles']} "
+              f"cycles; the figures above are those gathered", file=sys.stderr)
+        return 143 if stats["interrupted"] == "SIGTERM" else 130
     if failure:
         print(f"fgds adapter: error: {failure}", file=sys.stderr)
         return 1

@@ -258,20 +258,26 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     schedule = None
     if adapter.protocol == "eth":
         schedule = Periodic(period)
-    while time.monotonic() < end:
-        if schedule is not None:
-            deadline = schedule.wait()
-            adapter.open_cycle()
-            adapter.poll(timeout=max(0.0, deadline + (1.0 - UDP_CONTROL_SHARE) * period
-                                     - time.monotonic()))
-        else:
-            adapter.poll(timeout=2.0 * period)
-        starts.append(time.monotonic())
-        cycle = adapter.control()
-        if on_cycle is not None:
-            on_cycle(cycle)
+    interrupted = None
+    try:
+        while time.monotonic() < end:
+            if schedule is not None:
+                deadline = schedule.wait()
+                adapter.open_cycle()
+                adapter.poll(timeout=max(0.0, deadline + (1.0 - UDP_CONTROL_SHARE) * period
+                                         - time.monotonic()))
+            else:
+                adapter.poll(timeout=2.0 * period)
+            starts.append(time.monotonic())
+            cycle = adapter.control()
+            if on_cycle is not None:
+                on_cycle(cycle)
+    except KeyboardInterrupt as exc:
+        # Ctrl-C or SIGTERM: stop here and keep every statistic gathered so far.
+        interrupted = "SIGTERM" if type(exc).__name__ == "Terminated" else "SIGINT"
     jitter = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
-    stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter)}
+    stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter),
+             "interrupted": interrupted}
     if schedule is not None:
         stats["schedule"] = schedule.stats()
     return stats

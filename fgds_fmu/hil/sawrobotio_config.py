@@ -226,7 +226,7 @@ class _Robot:
         low, high = defaults.current_safety_deadband_bits
         self.notes.append(
             f"current_safety_check: not in the file (FPGA firmware), psm_io.json values: "
-            f"|error| > {defaults.current_safety_max_error_bits} bits for "
+            f"|measured| beyond |command| + {defaults.current_safety_max_error_bits} bits for "
             f"{defaults.current_safety_duration_s:g} s, skipped for measured {low}..{high} "
             f"bits or within {defaults.current_safety_rail_margin_bits} bits of a rail")
         return PsmIoConfig(

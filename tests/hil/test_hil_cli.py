@@ -150,10 +150,12 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     finally:
         amp.kill()
     adapter = json.loads(out)
-    assert code == 0 and adapter["adapter"]["fresh"] > 100, adapter["reason"]
-    # Switched off at the end; on a loaded machine a stall may have cut the feedback first.
+    assert adapter["adapter"]["fresh"] > 100, adapter["reason"]
+    # Switched off at the end (exit 0); on a loaded machine a stall may have cut the
+    # feedback first, and the adapter says so with exit 1.
     assert adapter["state"] == "disabled"
-    assert adapter["reason"] == "power off" or adapter["reason"].startswith("feedback lost")
+    assert (code, adapter["reason"]) == (0, "power off") or \
+        (code == 1 and adapter["reason"].startswith("feedback lost"))
     # --hold kept the arm where the trajectory starts, so the adapter tracks from the start:
     # ~2.6 mrad RMS on a quiet machine; the bound leaves room for missed cycles under load
     # (two real-time processes on 2 cores), while an arm that fell would be far beyond it.
