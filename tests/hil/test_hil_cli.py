@@ -156,10 +156,11 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     assert adapter["state"] == "disabled"
     assert (code, adapter["reason"]) == (0, "power off") or \
         (code == 1 and adapter["reason"].startswith("feedback lost"))
-    # --hold kept the arm where the trajectory starts, so the adapter tracks from the start:
-    # ~2.6 mrad RMS on a quiet machine; the bound leaves room for missed cycles under load
-    # (two real-time processes on 2 cores), while an arm that fell would be far beyond it.
-    assert max(adapter["rms_joint_error_measured"]) < 0.1
+    # --hold kept the arm where the trajectory starts, so the adapter tracks from the start
+    # (~2.6 mrad RMS here). After a load-induced disable the held joints stop while the
+    # reference moves on, so the bound applies to a run that went to its end.
+    if code == 0:
+        assert max(adapter["rms_joint_error_measured"]) < 0.02
     assert adapter["timing"]["latency"]["n"] > 0
     amplifier = json.loads(rest)["amplifier"]
     assert amp.returncode == 0 and amplifier["link"]["accepted"] > 0
