@@ -81,27 +81,30 @@ class FpgaUdpTransport(Transport[bytes]):
                     sock = self._bind(board_address(ip, b), port)
                     self._socks[sock], self._by_node[b] = b, sock
                     self.addresses[b] = sock.getsockname()[:2]
+                    port = self.addresses[b][1]     # port 0: every board on the first's
             else:
                 sock = self._bind(ip, port)
                 self._socks[sock] = None
                 self._by_node[hub if hub is not None else ids[0]] = sock
                 self.addresses["hub"] = sock.getsockname()[:2]
             self._reply_sock = next(iter(self._socks))
+            first_ip, first_port = next(iter(self.addresses.values()))
             if broadcast:
-                sock = self._bind(subnet_broadcast(ip), self.addresses_port())
+                sock = self._bind(subnet_broadcast(ip), first_port)
                 self._socks[sock] = "broadcast"
                 self.addresses["broadcast"] = sock.getsockname()[:2]
             if multicast:
+                group: socket.socket | None = None
                 try:
-                    sock = self._bind(MULTICAST_GROUP, self.addresses_port())
-                    self._socks[sock] = "multicast"
+                    group = self._bind(MULTICAST_GROUP, first_port)
                     membership = struct.pack("4s4s", socket.inet_aton(MULTICAST_GROUP),
-                                             socket.inet_aton(self.addresses_local()))
-                    sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
-                    self.addresses["multicast"] = sock.getsockname()[:2]
+                                             socket.inet_aton(first_ip))
+                    group.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, membership)
+                    self._socks[group] = "multicast"
+                    self.addresses["multicast"] = group.getsockname()[:2]
                 except OSError as exc:
-                    self._socks.pop(sock, None)
-                    sock.close()
+                    if group is not None:
+                        group.close()
                     self.multicast_error = (f"cannot join {MULTICAST_GROUP}: {exc.strerror}; a "
                                             f"host using the broadcast protocols will not "
                                             f"reach the boards (needs a multicast route)")
@@ -109,12 +112,6 @@ class FpgaUdpTransport(Transport[bytes]):
             self._close()
             raise
         self._last_source: tuple[str, int] | None = None
-
-    def addresses_port(self) -> int:
-        return next(iter(self.addresses.values()))[1]
-
-    def addresses_local(self) -> str:
-        return next(iter(self.addresses.values()))[0]
 
     @staticmethod
     def _bind(host: str, port: int) -> socket.socket:

@@ -116,3 +116,34 @@ def test_udp_default_bind_is_loopback():
             transport.send("text")
     with pytest.raises(TransportClosedError):
         transport.recv(0)
+
+
+def test_fpga_endpoints_share_one_port_and_survive_a_failed_multicast_join(monkeypatch):
+    """Port 0 gives every board and the broadcast socket the first board's port; a failed
+    multicast join leaves the other sockets open and says why."""
+    import socket as socket_module
+
+    from fgds_fmu.hil import fpga_udp
+
+    t = fpga_udp.FpgaUdpTransport([6, 7], port=0, multicast=False)
+    try:
+        ports = {address[1] for address in t.addresses.values()}
+        assert len(ports) == 1 and set(t.addresses) == {6, 7, "broadcast"}
+    finally:
+        t.close()
+    real_bind = fpga_udp.FpgaUdpTransport._bind
+
+    def refuse_group(host, port):
+        if host == fpga_udp.MULTICAST_GROUP:
+            raise OSError(19, "No such device")
+        return real_bind(host, port)
+
+    monkeypatch.setattr(fpga_udp.FpgaUdpTransport, "_bind", staticmethod(refuse_group))
+    t = fpga_udp.FpgaUdpTransport([6], port=0)
+    try:
+        assert "cannot join 224.0.0.100" in t.multicast_error
+        assert set(t.addresses) == {6, "broadcast"}
+        for sock in t._socks:                       # every socket kept is open
+            assert sock.fileno() >= 0 and sock.family == socket_module.AF_INET
+    finally:
+        t.close()
