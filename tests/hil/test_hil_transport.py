@@ -143,6 +143,7 @@ def test_fpga_endpoints_share_one_port_and_survive_a_failed_multicast_join(monke
     try:
         assert "cannot join 224.0.0.100" in t.multicast_error
         assert set(t.addresses) == {6, "broadcast"}
+        assert sorted(map(str, t._socks.values())) == ["6", "broadcast"]
         for sock in t._socks:                       # every socket kept is open
             assert sock.fileno() >= 0 and sock.family == socket_module.AF_INET
     finally:
