@@ -24,11 +24,11 @@ def test_dh_rows_are_psm_json():
     # Positive yaw about -y, positive pitch about -x of the RCM frame.
     np.testing.assert_allclose(joint_transforms([0, 0, 0])[0][:3, 2], [0, -1, 0], atol=1e-15)
     np.testing.assert_allclose(joint_transforms([0, 0, 0])[1][:3, 2], [-1, 0, 0], atol=1e-15)
-    # One MDH row by hand: RotX(a)·TransX(l)·RotZ(t)·TransZ(d).
-    a, l, t, d = 0.3, 0.2, -0.7, 0.05
+    # One MDH row by hand: RotX(a)·TransX(r)·RotZ(t)·TransZ(d).
+    a, r, t, d = 0.3, 0.2, -0.7, 0.05
     ca, sa, ct, st = np.cos(a), np.sin(a), np.cos(t), np.sin(t)
-    craig = np.array([[ct, -st, 0, l], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
-    np.testing.assert_allclose(mdh_transform(a, l, t, d), craig, atol=1e-15)
+    craig = np.array([[ct, -st, 0, r], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
+    np.testing.assert_allclose(mdh_transform(a, r, t, d), craig, atol=1e-15)
 
 
 def test_forward_kinematics_closed_form_and_pinocchio_match_the_dh_chain():

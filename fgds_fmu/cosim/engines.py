@@ -160,7 +160,7 @@ def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
             refs[(comp, var)] = found[0]
         observer = CosimObserver.create_time_series(buffer_size=n + 1)
         execution.add_observer(observer)
-        for (comp, var), ref in refs.items():
+        for (comp, _var), ref in refs.items():
             observer.start_time_series(index[comp], ref, CosimVariableType.REAL)
         if not execution.simulate_until(n * step_ns):
             raise EngineError(f"libcosim: simulation failed at t = {execution.status().current_time * 1e-9:.9g} s: "

@@ -262,6 +262,7 @@ def __getattr__(name: str):
     return _lazy(name)
 
 
+# BASE_TRAJECTORY, DEFAULT_BOX and PLANT_FACTORS are built on first use (__getattr__).
 __all__ = ["BASE_TRAJECTORY", "Box", "DEFAULT_BOX", "DEFAULT_RANGES", "FACTORS", "FACTOR_BY_NAME", "Factor",
            "OFFSET_TO_SI", "PLANT_FACTORS", "default_spec", "load_box", "make_box", "parse_box",
            "sampled_trajectory"]

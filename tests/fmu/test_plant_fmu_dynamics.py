@@ -84,7 +84,7 @@ def test_rigid_body_equals_pinocchio_on_the_same_tree(make_plant, reference_plan
     data = model.createData()
     rng = np.random.default_rng(seed or 10)
     worst = {"H": 0.0, "V+G": 0.0, "qdd": 0.0}
-    for q, qd, tau, t, f_e in random_states(rng, 300):
+    for q, qd, tau, t, _f_e in random_states(rng, 300):
         h_ref, nle_ref, qdd_ref = _pinocchio_acceleration(model, data, q, qd, tau)
         h, nle = fmu.rigid_body(q, qd)
         worst["H"] = max(worst["H"], rel_err(h, h_ref))

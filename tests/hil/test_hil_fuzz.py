@@ -281,7 +281,6 @@ def test_random_udp_packets_into_the_amplifier(ref):
 
 def test_random_udp_packets_into_the_adapter(ref):
     rng = random.Random(5)
-    codec = QlaEthCodec(BOARD)
     port = free_udp_port()
     fuzzer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     fuzzer.bind(("127.0.0.1", 0))

@@ -292,7 +292,7 @@ def test_blackout_trips_the_watchdog_and_amplifiers_stay_off_until_re_enabled(tr
     for start in (0.3, 0.30025, 0.3005, 0.30075, 0.4119):
         re_enable_at = round((start + 0.060 + 0.100) / T)
         with open_session(transport, plant="fmu", faults=f"blackout={start}@0.060") as s:
-            def hook(k, t, s=s):
+            def hook(k, t, s=s, re_enable_at=re_enable_at):
                 if k == re_enable_at:
                     s.adapter.re_enable()
             run = s.run(duration, hook=hook)

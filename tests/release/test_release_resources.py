@@ -2,7 +2,6 @@
 package (fgds_fmu/_data/...), and every user of those folders goes through it."""
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
