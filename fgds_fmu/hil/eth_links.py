@@ -82,7 +82,11 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
               | _put(reading.relay, s.RELAY_FB) | _put(reading.relay, s.RELAY_ON)
               | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
               | _put(enabled, s.AMP_ENABLED))
-    digin = _put(reading.mv_good, r.DIGIN.MV_FB)
+    # Home and limit inputs are active low on the QLA (sawRobotIO1394 mtsDigitalInput1394:
+    # a low bit is "pressed"): with every switch open they read high. The dVRK's clutch,
+    # adapter and tool inputs are among them, so an emulated arm reports none of them.
+    digin = (_put(reading.mv_good, r.DIGIN.MV_FB) | _put(0xF, r.DIGIN.HOME)
+             | _put(0xF, r.DIGIN.POS_LIMIT) | _put(0xF, r.DIGIN.NEG_LIMIT))
     # Shifts as locals: this runs once per period for 4 channels x 7 quadlets.
     pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
     pos_s, ovf_s = r.ENC_POSITION.POSITION[0], r.ENC_POSITION.OVERFLOW[0]

@@ -158,3 +158,12 @@ def test_host_link_writes_power_and_enables_as_asked():
     req = fw.decode_request(write)
     dac1, control = int.from_bytes(req.block[4:8], "big"), int.from_bytes(req.block[20:24], "big")
     assert dac1 & ENABLE == ENABLE and control & POWER_ON == POWER_ON
+
+
+def test_digital_inputs_read_open_switches(box):
+    """Active-low inputs (sawRobotIO1394 mtsDigitalInput1394): no clutch pressed, no adapter
+    or tool on board 7 (bits 10 and 7), no home or limit switch."""
+    amp, send, _ = box
+    for board in (6, 7):
+        reply, = send(fw.encode_quadlet_read(board, 1, 10, no_forward=True), via=board)
+        assert fw.decode_response(reply).data & 0xFFF == 0xFFF
