@@ -24,14 +24,21 @@ from ..errors import UsageError
 _CONTROLLERS = ("fgds", "ctm", "pid")
 
 
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
-    if not 0 <= value <= 0xFFFF:
-        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {value}")
-    return value
+def _int_in(low: int, high: int, what: str, name: str = "a number"):
+    """An argparse type: an integer in ``low..high`` ("<what> must be low..high")."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not {name}: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{what} must be {low}..{high}, got {value}")
+        return value
+    return parse
+
+
+_port = _int_in(0, 0xFFFF, "port", "a port number")
+_priority = _int_in(1, 99, "priority")
 
 
 def _ipv4(text: str) -> str:
@@ -40,16 +47,6 @@ def _ipv4(text: str) -> str:
         return str(ipaddress.IPv4Address(text))
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an IPv4 address: {text!r}") from None
-
-
-def _priority(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 1 <= value <= 99:
-        raise argparse.ArgumentTypeError(f"must be 1..99, got {value}")
-    return value
 
 
 def _tolerance(text: str) -> tuple[float, float, float]:

@@ -430,10 +430,8 @@ class FpgaLink:
                  CH_RUN: 24, CH_MOTOR_STATUS: 28}.get(offset)
         if index is None:
             return 0
-        reading = amp.reading(b)
-        data = realtime_read(self._r, b, reading, regs.last_read, self._temperature())
-        return _U32.unpack_from(self._codecs[b].pack_realtime_read(data),
-                                4 * (index + channel - 1))[0]
+        block = self._rt_block(amp, b, restart_timestamp=False)
+        return _U32.unpack_from(block, 4 * (index + channel - 1))[0]
 
 
 __all__ = ["FpgaLink", "QLA1", "IP_UNASSIGNED", "ETH_STATUS_V3", "HUB_QUERY_ADDRESS",

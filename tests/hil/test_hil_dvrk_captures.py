@@ -16,6 +16,7 @@ import re
 from pathlib import Path
 
 import pytest
+from hil_wire_double import QueueWire
 
 from fgds_fmu.hil import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
@@ -25,33 +26,12 @@ from fgds_fmu.hil.fpga import ETH_STATUS_V3, QLA1
 from fgds_fmu.hil.fpga_udp import Datagram
 from fgds_fmu.hil.loop import SimClock
 from fgds_fmu.hil.packet_capture import read_capture
-from fgds_fmu.hil.transport import Transport
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "dvrk_host"
 TOOLS = ("qlacommand", "qladisp", "dvrktest", "enctest", "amp1394_check")
 #: board registers whose value does not depend on the plant or the clock
 ID_REGISTERS = {4: "HARDWARE_VERSION", 7: "FIRMWARE_VERSION", 11: "IP_ADDR", 12: "ETH_STATUS",
                 15: "GIT_DESC", 3: "WATCHDOG"}
-
-
-class ReplayTransport(Transport):
-    """Hands out queued datagrams and keeps what the emulator sends."""
-
-    protocol = "eth"
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.queue: list[Datagram] = []
-        self.sent: list[bytes] = []
-
-    def send(self, frame: bytes) -> None:
-        self.sent.append(bytes(frame))
-
-    def recv(self, timeout=None):
-        return self.queue.pop(0) if self.queue else None
-
-    def _close(self) -> None:
-        pass
 
 
 def exchanges(tool: str):
@@ -66,7 +46,7 @@ def exchanges(tool: str):
 
 
 def replay(tool: str):
-    clock, transport = SimClock(), ReplayTransport()
+    clock, transport = SimClock(), QueueWire()
     amp = EmulatedAmplifier(transport, io_config=default_box_config(), clock=clock,
                             brakes=(True, True, True))
     amp.start()

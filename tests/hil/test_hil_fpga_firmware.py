@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from hil_wire_double import QueueWire
 
 from fgds_fmu.hil import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
@@ -13,33 +14,14 @@ from fgds_fmu.hil.fpga_udp import Datagram
 from fgds_fmu.hil.fw_packet import ToSubnet
 from fgds_fmu.hil.link import AxisRequest, BoardRequest
 from fgds_fmu.hil.loop import SimClock
-from fgds_fmu.hil.transport import Transport
 
 POWER_ON = 0x000C0000            # STATUS / BOARD_CONTROL: power mask + value
 ENABLE = (1 << 29) | (1 << 28)   # DAC quadlet: enable mask + value
 
 
-class Wire(Transport):
-    protocol = "eth"
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.queue: list = []
-        self.sent: list[bytes] = []
-
-    def send(self, frame: bytes) -> None:
-        self.sent.append(bytes(frame))
-
-    def recv(self, timeout=None):
-        return self.queue.pop(0) if self.queue else None
-
-    def _close(self) -> None:
-        pass
-
-
 @pytest.fixture
 def box():
-    clock, wire = SimClock(), Wire()
+    clock, wire = SimClock(), QueueWire()
     amp = EmulatedAmplifier(wire, io_config=default_box_config(), clock=clock, plant="fmu")
     amp.start()
 
