@@ -40,6 +40,7 @@ Timing statistics of a real-time run (``HilRun.timing``):
 """
 from __future__ import annotations
 
+import gc
 import threading
 import time
 from dataclasses import dataclass, field
@@ -232,10 +233,61 @@ def serve_amplifier(amplifier: EmulatedAmplifier, period: float, stop: threading
     max_age = 0.0 if amplifier.protocol == "can" else 0.5 * period
     min_step = 0.1 * period
     amplifier.start()
-    while not stop.is_set():
-        schedule.wait(idle=lambda remaining: amplifier.poll(remaining, min_step))
-        amplifier.tick(max_age)
+    with RealtimeHeap() as heap:
+        while not stop.is_set():
+            schedule.wait(idle=lambda remaining: amplifier.poll(remaining, min_step))
+            amplifier.tick(max_age)
+            heap.idle()
     return schedule
+
+
+class RealtimeHeap:
+    """The garbage collector around a real-time loop.
+
+    Collections the interpreter triggers on its own stalled the emulated boards for
+    25-50 ms, longer than the dVRK host's 20 ms receive timeout (measured with the host
+    library's sequential read-write, 1000 cycles: 79-216 reads timed out in 3 runs of 3
+    with them, none in 3 runs without). So: collect once and freeze what is alive
+    (modules, plant, controller) before the loop, switch automatic collection off during
+    it, and collect the youngest generation at most once per ``every_s`` from
+    :meth:`idle`, which bounds the memory (flat over 30 s of host traffic). Leaving the
+    context restores automatic collection. Other, rarer stalls remain (docs/dvrk_protocol.md).
+    """
+
+    #: nesting across the loops of one process (emulator thread and adapter); the first in
+    #: settles the heap, the last out restores the collector
+    _depth = 0
+    _was_enabled = True
+    _lock = threading.Lock()
+
+    def __init__(self, every_s: float = 1.0) -> None:
+        self.every_s = every_s
+        self._next = 0.0
+
+    def __enter__(self) -> "RealtimeHeap":
+        with RealtimeHeap._lock:
+            if RealtimeHeap._depth == 0:
+                RealtimeHeap._was_enabled = gc.isenabled()
+                gc.collect()
+                gc.freeze()
+                gc.disable()
+            RealtimeHeap._depth += 1
+        self._next = time.monotonic() + self.every_s
+        return self
+
+    def idle(self) -> None:
+        now = time.monotonic()
+        if now >= self._next:
+            gc.collect(0)
+            self._next = now + self.every_s
+
+    def __exit__(self, *exc_info: object) -> None:
+        with RealtimeHeap._lock:
+            RealtimeHeap._depth -= 1
+            if RealtimeHeap._depth == 0:
+                gc.unfreeze()
+                if RealtimeHeap._was_enabled:
+                    gc.enable()
 
 
 #: share of a UDP period kept for the controller step and the write (the rest may be spent
@@ -253,6 +305,7 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     gone, leaving the rest for the controller step and the write: like the host library's
     blocking read, but never past the next deadline.
     """
+    heap = RealtimeHeap().__enter__()
     end = time.monotonic() + duration
     starts: list[float] = []
     schedule = None
@@ -272,9 +325,12 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
             cycle = adapter.control()
             if on_cycle is not None:
                 on_cycle(cycle)
+            heap.idle()
     except KeyboardInterrupt as exc:
         # Ctrl-C or SIGTERM: stop here and keep every statistic gathered so far.
         interrupted = "SIGTERM" if type(exc).__name__ == "Terminated" else "SIGINT"
+    finally:
+        heap.__exit__(None, None, None)
     jitter = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
     stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter),
              "interrupted": interrupted}
@@ -320,6 +376,7 @@ def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
         if failure:
             raise RuntimeError("the amplifier thread failed") from failure[0]
 
+    outer_heap = RealtimeHeap().__enter__()    # settled before either loop starts
     clock.restart()
     thread = threading.Thread(target=amp_main, name="hil-amplifier", daemon=True)
     thread.start()
@@ -330,6 +387,7 @@ def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
     finally:
         stop.set()
         thread.join()
+        outer_heap.__exit__(None, None, None)
     if failure:
         raise failure[0]
     if adapter.protocol == "can":
