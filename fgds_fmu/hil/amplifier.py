@@ -77,6 +77,8 @@ from .transport import Transport
 MAX_PLANT_STEP_S = 1e-3
 #: Time comparisons of the lock-step schedule (k·T sums) differ by rounding only.
 _EPS = 1e-9
+#: datagrams taken from the sockets before any is answered (bounds the answer delay)
+_BATCH_MAX = 64
 _NOMINAL_ZERO_BITS = 0x8000     # 0 A of a channel without an actuator (nominal offset)
 _JOINTS = 3
 
@@ -112,13 +114,16 @@ class AmplifierCounters:
     safety_trips: collections.Counter = field(default_factory=collections.Counter)
     #: feedback samples sent (CAN bursts or UDP responses)
     samples_sent: int = 0
+    #: read requests left unanswered because the same host asked the same again before
+    #: they were read (after a stall of the emulator; see :meth:`EmulatedAmplifier.poll`)
+    superseded: int = 0
 
     def as_dict(self) -> dict:
         return {"setpoints": self.setpoints, "refused": dict(self.refused),
                 "clamped": {str(k): v for k, v in sorted(self.clamped.items())},
                 "watchdog_trips": self.watchdog_trips,
                 "safety_trips": {str(k): v for k, v in sorted(self.safety_trips.items())},
-                "samples_sent": self.samples_sent}
+                "samples_sent": self.samples_sent, "superseded": self.superseded}
 
 
 @dataclass
@@ -273,16 +278,55 @@ class EmulatedAmplifier:
         advanced to that instant, unless it was advanced less than ``min_step`` s before
         (real time: the commands of one period arrive microseconds apart, and the plant
         should not be stepped for each).
+
+        What has queued up is taken in one batch, in the order the kernel received it
+        (each board has its own socket). A read that the same host asked again later in
+        the batch is not answered: a host waits for one answer at a time and has given up
+        on the earlier one, and a late answer would arrive while it waits for its next
+        read, which it then fails (the dVRK host library's sequential read-write after
+        a 50 ms stall of the emulator: hundreds of reads in a row answered one cycle
+        late). A real FPGA answers within microseconds and never builds such a queue.
         """
         self._check_started()
         recv = self.transport.recv
         frame = recv(timeout)
         handled = 0
         while frame is not None:
-            handled += 1
-            self._handle(frame, min_step)
+            batch = [frame]
             frame = recv(0.0)
+            while frame is not None and len(batch) < _BATCH_MAX:
+                batch.append(frame)
+                frame = recv(0.0)
+            handled += len(batch)
+            self._handle_batch(batch, min_step)
+            if frame is None:           # what arrived while the batch was handled
+                frame = recv(0.0)
         return handled
+
+    def _handle_batch(self, batch: list, min_step: float) -> None:
+        if len(batch) > 1 and all(getattr(f, "stamp", None) is not None for f in batch):
+            batch.sort(key=lambda f: f.stamp)
+        accepted = [(f, self._link.accept(f)) for f in batch]
+        read_key = getattr(self._link, "read_key", None)
+        latest: dict = {}
+        if read_key is not None and len(batch) > 1:
+            for i, (f, requests) in enumerate(accepted):
+                for r in requests or ():
+                    if type(r) is ReadRequest:
+                        key = read_key(r)
+                        if key is not None:
+                            latest[getattr(f, "source", None), key] = i
+        for i, (f, requests) in enumerate(accepted):
+            if not requests:
+                continue
+            if latest:
+                source = getattr(f, "source", None)
+                kept = [r for r in requests if type(r) is not ReadRequest
+                        or latest.get((source, read_key(r)), i) == i]
+                self.counters.superseded += len(requests) - len(kept)
+                requests = kept
+            self.transport.reply_to(f)
+            self._apply(requests, min_step)
 
     def tick(self, max_age: float = 0.0) -> None:
         """Advance the plant to ``clock()``; on CAN send the sample taken there.
@@ -383,8 +427,7 @@ class EmulatedAmplifier:
         return (c.enable_request and not c.safety_disable and not b.watchdog_timeout
                 and self._amps_released(b, t))
 
-    def _handle(self, frame, min_step: float) -> None:
-        requests = self._link.accept(frame)
+    def _apply(self, requests, min_step: float) -> None:
         if not requests:
             return
         now = self._clock()

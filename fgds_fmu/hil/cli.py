@@ -252,6 +252,8 @@ def _counters_line(side: dict) -> str:
         parts += [f"missed periods {side['missed']}", f"saturated {side['saturated']}"]
     else:
         parts += [f"clamped {side['clamped']}", f"refused {side['refused']}"]
+        if side.get("superseded"):
+            parts.append(f"superseded reads {side['superseded']}")
     return ", ".join(parts)
 
 

@@ -343,5 +343,8 @@ class FaultInjector(Transport[F]):
                 self._ready.extend(rx.due(self._now()))
                 return self._ready.popleft() if self._ready else None
 
+    def reply_to(self, frame: F) -> None:
+        self.inner.reply_to(frame)
+
     def _close(self) -> None:
         self.inner.close()

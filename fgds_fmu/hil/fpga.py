@@ -328,6 +328,16 @@ class FpgaLink:
             return value
         return (((value >> 24) + board) & 0xFF) << 24 | (value & 0xFFFFFF)
 
+    @staticmethod
+    def read_key(request: ReadRequest) -> tuple | None:
+        """What a read asks, for :meth:`EmulatedAmplifier.poll` to see that a later read of
+        the same host asks it again: board, tcode, register or block address and length.
+        None for the steps of a broadcast query, which are never superseded."""
+        req = request.packet
+        if type(req) is not fw.FwRequest:
+            return None
+        return request.board, req.tcode, req.address & 0xFFFF, req.length
+
     # --- answer -------------------------------------------------------------------------
     def response(self, amp, request: ReadRequest) -> list[bytes]:
         """Packets answering ``request``; ``amp`` is the core (readings, watchdog)."""

@@ -33,14 +33,21 @@ from .transport import Transport, _deadline, _remaining
 
 FPGA_PORT = 1394
 _MAX_DATAGRAM = 65535
+#: socket(7) SO_TIMESTAMPNS (Linux): the kernel's receive time of each datagram, which orders
+#: the datagrams of several sockets as they arrived; 0 where the platform has none
+_SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if hasattr(socket, "AF_PACKET") else 0)
+_TIMESPEC = struct.Struct("@qq")
+_ANCILLARY = socket.CMSG_SPACE(_TIMESPEC.size) if hasattr(socket, "CMSG_SPACE") else 0
 
 
 class Datagram(bytes):
     """A received payload and how it arrived: ``via`` is a board ID (its own address),
-    "broadcast" or "multicast"; ``source`` the sender's (ip, port)."""
+    "broadcast" or "multicast"; ``source`` the sender's (ip, port); ``stamp`` the kernel's
+    receive time in s (None where the platform gives none), for ordering only."""
 
     via: object = None
     source: tuple[str, int] | None = None
+    stamp: float | None = None
 
 
 def board_address(ip: str, board: int) -> str:
@@ -118,12 +125,21 @@ class FpgaUdpTransport(Transport[bytes]):
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            if _SO_TIMESTAMPNS and _ANCILLARY:
+                sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
             sock.bind((host, port))
             sock.setblocking(False)
         except OSError as exc:
             sock.close()
             raise OSError(exc.errno, f"cannot bind UDP {host}:{port}: {exc.strerror}") from None
         return sock
+
+    def reply_to(self, frame) -> None:
+        """Address the replies that follow to the sender of ``frame`` (a received
+        :class:`Datagram`); :meth:`recv` does so for each datagram it returns."""
+        source = getattr(frame, "source", None)
+        if source is not None:
+            self._last_source = source
 
     def send(self, frame: bytes) -> None:
         """A reply, to the sender of the latest request, from the answering board's address
@@ -143,13 +159,17 @@ class FpgaUdpTransport(Transport[bytes]):
         while True:
             for sock in socks:
                 try:
-                    payload, source = sock.recvfrom(_MAX_DATAGRAM)
+                    payload, ancillary, _flags, source = sock.recvmsg(_MAX_DATAGRAM, _ANCILLARY)
                 except BlockingIOError:
                     continue
                 self.counters.received += 1
                 self._last_source = source[:2]
                 datagram = Datagram(payload)
                 datagram.via, datagram.source = self._socks[sock], source[:2]
+                for level, kind, data in ancillary:
+                    if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS:
+                        sec, nsec = _TIMESPEC.unpack_from(data)
+                        datagram.stamp = sec + 1e-9 * nsec
                 return datagram
             remaining = _remaining(deadline)
             if remaining == 0.0:

@@ -251,7 +251,8 @@ class RealtimeHeap:
     (modules, plant, controller) before the loop, switch automatic collection off during
     it, and collect the youngest generation at most once per ``every_s`` from
     :meth:`idle`, which bounds the memory (flat over 30 s of host traffic). Leaving the
-    context restores automatic collection. Other, rarer stalls remain (docs/dvrk_protocol.md).
+    context restores automatic collection. Stalls the process cannot prevent (a busy
+    machine) are survived by :meth:`EmulatedAmplifier.poll` (docs/dvrk_protocol.md, 8.3).
     """
 
     #: nesting across the loops of one process (emulator thread and adapter); the first in

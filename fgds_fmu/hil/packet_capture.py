@@ -62,6 +62,9 @@ class PacketCapture(Transport[bytes]):
             self._write("rx", frame, getattr(frame, "via", None))
         return frame
 
+    def reply_to(self, frame) -> None:
+        self.inner.reply_to(frame)
+
     def _close(self) -> None:
         self._file.close()
         self.inner.close()

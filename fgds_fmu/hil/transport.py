@@ -52,6 +52,10 @@ class Transport(abc.ABC, Generic[F]):
     @abc.abstractmethod
     def recv(self, timeout: float | None = None) -> F | None: ...
 
+    def reply_to(self, frame: F) -> None:
+        """Address the sends that follow to the sender of the received ``frame``. A bus
+        has no senders to answer (no-op); the emulated boards' UDP side overrides it."""
+
     def close(self) -> None:
         """Release the underlying resource; idempotent."""
         if not self._closed:

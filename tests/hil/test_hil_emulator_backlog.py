@@ -1,0 +1,162 @@
+"""The emulated boards after a stall: queued requests are taken in arrival order, and a read
+the same host asked again is answered once, the latest (EmulatedAmplifier.poll)."""
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+from hil_wire_double import QueueWire
+
+from fgds_fmu.hil import fw_packet as fw
+from fgds_fmu.hil.amplifier import EmulatedAmplifier
+from fgds_fmu.hil.cli import default_box_config
+from fgds_fmu.hil.fpga_udp import Datagram, FpgaUdpTransport
+from fgds_fmu.hil.loop import SimClock
+
+RT_BYTES = 4 * 32                 # the Rev 8/9 real-time block read
+HOST = ("127.0.0.1", 40000)
+OTHER_HOST = ("127.0.0.1", 40001)
+
+
+class AddressedWire(QueueWire):
+    """QueueWire that remembers whom each reply went to, as the UDP side does."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.to: list = []
+        self._peer = None
+
+    def reply_to(self, frame) -> None:
+        self._peer = frame.source
+
+    def send(self, frame: bytes) -> None:
+        super().send(frame)
+        self.to.append(self._peer)
+
+
+@pytest.fixture
+def box():
+    clock, wire = SimClock(), AddressedWire()
+    amp = EmulatedAmplifier(wire, io_config=default_box_config(), clock=clock)
+    amp.start()
+    yield amp, wire
+    amp.close()
+
+
+def queue(wire, packet: bytes, via, source=HOST, stamp=None) -> None:
+    d = Datagram(packet)
+    d.via, d.source, d.stamp = via, source, stamp
+    wire.queue.append(d)
+
+
+def rt_read(board: int, tl: int) -> bytes:
+    return fw.encode_block_read(board, tl, 0, RT_BYTES, no_forward=True)
+
+
+def answers(wire) -> list[tuple[int, int]]:
+    """(tl, source node) of each response sent."""
+    out = []
+    for packet in wire.sent:
+        r = fw.decode_response(packet)
+        out.append((r.tl, r.src_node))
+    return out
+
+
+def test_a_read_asked_again_is_answered_once_with_the_latest_label(box):
+    amp, wire = box
+    # Sequential read-write after a stall: the host timed out on board 6 (tl 1) and board 7
+    # (tl 2), wrote, and is now waiting for board 6 again (tl 5).
+    queue(wire, rt_read(6, 1), 6)
+    queue(wire, rt_read(7, 2), 7)
+    queue(wire, rt_read(6, 5), 6)
+    assert amp.poll() == 3
+    assert answers(wire) == [(2, 7), (5, 6)]
+    assert amp.counters.superseded == 1
+
+
+def test_reads_of_different_boards_registers_or_hosts_are_all_answered(box):
+    amp, wire = box
+    queue(wire, rt_read(6, 1), 6)
+    queue(wire, rt_read(7, 2), 7)                                           # another board
+    queue(wire, fw.encode_quadlet_read(6, 3, 0, no_forward=True), 6)       # a register
+    queue(wire, fw.encode_quadlet_read(6, 4, 4, no_forward=True), 6)       # another register
+    queue(wire, rt_read(6, 9), 6, source=OTHER_HOST)                        # another host
+    amp.poll()
+    assert [tl for tl, _ in answers(wire)] == [1, 2, 3, 4, 9]
+    assert wire.to == [HOST] * 4 + [OTHER_HOST]
+    assert amp.counters.superseded == 0
+
+
+def test_each_answer_goes_to_the_host_that_asked(box):
+    amp, wire = box
+    queue(wire, rt_read(6, 1), 6, source=OTHER_HOST)
+    queue(wire, rt_read(7, 2), 7)
+    amp.poll()
+    assert wire.to == [OTHER_HOST, HOST]
+
+
+def test_a_batch_is_taken_in_the_order_it_arrived(box):
+    amp, wire = box
+    # Taken from board 6's socket first, but board 7's request came first.
+    queue(wire, rt_read(6, 8), 6, stamp=2.0)
+    queue(wire, rt_read(7, 7), 7, stamp=1.0)
+    amp.poll()
+    assert answers(wire) == [(7, 7), (8, 6)]
+
+
+def test_writes_are_never_dropped_with_the_reads(box):
+    amp, wire = box
+    on = fw.encode_quadlet_write(6, 1, 0, 0x000C0000, no_forward=True)    # power on
+    queue(wire, rt_read(6, 1), 6)
+    queue(wire, on, 6)
+    queue(wire, rt_read(6, 3), 6)
+    amp.poll()
+    assert amp.board_state(6).power
+    assert answers(wire) == [(3, 6)]
+
+
+def test_a_long_queue_is_taken_in_bounded_batches(box):
+    amp, wire = box
+    for tl in range(100):
+        queue(wire, rt_read(6, tl % 64), 6)
+    assert amp.poll() == 100
+    # Batches of 64 and 36: the last read of each is answered.
+    assert [tl for tl, _ in answers(wire)] == [63, 99 % 64]
+    assert amp.counters.superseded == 98
+
+
+def test_the_udp_side_stamps_datagrams_with_their_arrival():
+    transport = FpgaUdpTransport([6, 7], "127.0.0.1", port=0, broadcast=False, multicast=False)
+    host = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        host.bind(("127.0.0.1", 0))
+        b6, b7 = transport.addresses[6], transport.addresses[7]
+        host.sendto(rt_read(7, 1), b7)
+        host.sendto(rt_read(6, 2), b6)
+        got, deadline = [], time.monotonic() + 2.0
+        while len(got) < 2 and time.monotonic() < deadline:
+            d = transport.recv(0.1)
+            if d is not None:
+                got.append(d)
+        assert len(got) == 2
+        # The sockets are read in a fixed order (board 6 first); the stamps tell the truth.
+        assert [d.via for d in got] == [6, 7]
+        assert all(d.stamp is not None for d in got)
+        assert sorted(got, key=lambda d: d.stamp)[0].via == 7
+        assert all(d.source == host.getsockname() for d in got)
+    finally:
+        host.close()
+        transport.close()
+
+
+def test_broadcast_query_steps_queued_together_are_all_carried_out(box):
+    amp, wire = box
+    # Broadcast-query-read-write: each query makes the boards sample and the hub answer.
+    for tl in (4, 5):
+        query = fw.encode_quadlet_write(fw.BROADCAST_NODE, tl, 0x1800,
+                                        6 << 16 | 1 << 6 | 1 << 7, no_forward=True)
+        queue(wire, query, "multicast")
+    amp.poll()
+    assert [tl for tl, _ in answers(wire)] == [4, 5]
+    assert amp.counters.superseded == 0
