@@ -60,10 +60,10 @@ def realtime(transport: str, rate: float, duration: float) -> dict:
 def codec_speed(iterations: int) -> dict:
     import cantools
 
-    from fgds_fmu.hil.can_codec import (AdcFeedback, ChannelCommand, ControlMode,
+    from fgds_fmu.hil.wire.can_codec import (AdcFeedback, ChannelCommand, ControlMode,
                                         EncoderFeedback, QlaCanCodec, Status, Timestamp)
-    from fgds_fmu.hil.crc import CRC8_INIT, CRC8_XOROUT, crc8_update
-    from fgds_fmu.hil.sequence import SequenceTracker
+    from fgds_fmu.hil.wire.crc import CRC8_INIT, CRC8_XOROUT, crc8_update
+    from fgds_fmu.hil.wire.sequence import SequenceTracker
 
     codec = QlaCanCodec(6)
     db = cantools.database.load_file(INTERFACES_DIR / "qla_can.dbc")

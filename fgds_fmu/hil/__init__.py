@@ -1,28 +1,25 @@
 """Hardware-in-the-loop plumbing for a dVRK-like QLA amplifier protocol over CAN and UDP.
 
-Modules (one concern each; SI units inside, counts and bits only at the wire):
+Layers, lowest first; each imports only from those below it (tests/hil/test_hil_layers.py):
 
-* :mod:`.crc`        CRC-8/SAE-J1850 (CAN frames) and the IEEE-1394 CRC-32 (UDP packets).
-* :mod:`.io_config`  ``interfaces/psm_io.json``: effort <-> current <-> DAC bits, encoder,
-                     pot and current-ADC conversions, 24-bit encoder unwrapping.
-* :mod:`.can_codec`  fast codec of the frames described by ``interfaces/qla_can.dbc``.
-* :mod:`.eth_codec`  codec of the FireWire-over-UDP packets described by
-                     ``interfaces/qla_ethernet.json`` / ``.md``.
-* :mod:`.sequence`   rolling sequence counters: new / duplicate / stale / lost.
-* :mod:`.transport`  ``Transport`` interface, ``CanTransport`` (python-can) and ``UdpTransport``.
-* :mod:`.faults`     ``FaultInjector``: seeded drop / delay / duplicate / reorder / corrupt /
-                     blackout around any transport.
-* :mod:`.frame_log`  CAN frame logging to candump ``.log`` (default), ``.asc`` or ``.blf``.
-* :mod:`.link`       protocol-neutral requests and readings between the cores and the links;
-  :mod:`.can_links`, :mod:`.eth_links` the two protocols, amplifier and host side.
-* :mod:`.plants`     the PSM plant behind the emulated amplifier (Python or FMU).
-* :mod:`.amplifier`  ``EmulatedAmplifier``: the QLA board (power, enables, watchdog, current
-                     clamp and check, brakes) in front of the plant.
-* :mod:`.adapter`    ``ControllerAdapter``: the host side driving a controller.
-* :mod:`.timing`, :mod:`.loop`, :mod:`.session`, :mod:`.cli`: pacing and statistics, the
-  lock-step and real-time drivers, set-up from options, the ``fgds`` subcommands.
+* :mod:`.wire`       pure codecs: CRCs, the CAN frames of ``interfaces/qla_can.dbc``, the
+                     QLA real-time blocks of ``interfaces/qla_ethernet.json``, FireWire-over-
+                     UDP framing, sequence counters. Nothing else from this package.
+* :mod:`.io_config`  ``interfaces/psm_io.json`` or a real sawRobotIO1394 file
+                     (:mod:`.sawrobotio_config`): effort <-> current <-> DAC bits, encoder,
+                     pot and current-ADC conversions.
+* :mod:`.transport`  the ``Transport`` contract with one receive template, CAN over
+                     python-can, UDP, the emulated boards' UDP side, and the wrappers:
+                     packet capture, CAN frame logs, fault injection.
+* :mod:`.links`      protocol-neutral requests and readings, and each protocol's two sides
+                     (CAN, Ethernet host, emulated FPGA boards).
+* devices, flat: :mod:`.plants` (the PSM plant behind the boards, Python or FMU),
+  :mod:`.amplifier` (``EmulatedAmplifier``: the QLA boards in front of the plant),
+  :mod:`.adapter` (``ControllerAdapter``: the host side driving a controller).
+* runners, flat: :mod:`.timing`, :mod:`.loop`, :mod:`.session`, :mod:`.cli` -- pacing and
+  statistics, the lock-step and real-time drivers, set-up from options, the subcommands.
 
-Nothing is imported here so that ``import fgds_fmu.hil.crc`` stays cheap; the main entry
+Nothing is imported here so that ``import fgds_fmu.hil.wire.crc`` stays cheap; the main entry
 points are reachable as attributes (``from fgds_fmu.hil import EmulatedAmplifier``) and
 load their module on first use.
 """

@@ -43,7 +43,7 @@ from typing import Callable, NamedTuple, Sequence
 import numpy as np
 
 from .io_config import EncoderUnwrapper, PsmIoConfig, load_io_config
-from .link import AxisRequest, BoardRequest, Reading, protocol_of
+from .links.base import AxisRequest, BoardRequest, Reading, protocol_of
 from .timing import RoundTripMeter
 from .transport import Transport
 
@@ -132,10 +132,10 @@ class ControllerAdapter:
         protocol = protocol or protocol_of(transport)
         channels = tuple(a.channel for a in self.io.actuators)
         if protocol == "can":
-            from .can_links import CanHostLink
+            from .links.can_links import CanHostLink
             self._link = CanHostLink(self.io.board_id, channels)
         elif protocol == "eth":
-            from .eth_links import EthHostLink
+            from .links.eth_links import EthHostLink
             self._link = EthHostLink(self.io.board_id, channels, protocol=eth_protocol,
                                      strict=strict_crc)
         else:
@@ -192,7 +192,7 @@ class ControllerAdapter:
         """
         if self.protocol != "eth":
             raise ValueError("discover() is for the Ethernet link")
-        from .fpga import ETH_STATUS_V3, QLA1
+        from .links.fpga import ETH_STATUS_V3, QLA1
         link, board = self._link, self.io.board_id
         if assign_ip is not None:
             self.transport.send(link.ip_assignment(assign_ip))

@@ -59,7 +59,7 @@ from .io_config import (
     PsmIoConfig,
     load_io_config,
 )
-from .link import (
+from .links.base import (
     CHANNELS,
     AxisRequest,
     BoardRequest,
@@ -202,12 +202,12 @@ class EmulatedAmplifier:
         protocol = protocol or protocol_of(transport)
         idle = tuple(getattr(self.io, "idle_actuators", ()))
         if protocol == "can":
-            from .can_links import CanAmpLink
+            from .links.can_links import CanAmpLink
             channels = tuple(a.channel for a in self.io.actuators)
             self._link = CanAmpLink(self.io.board_id, channels)
             idle = ()                 # one board per CAN bus
         elif protocol == "eth":
-            from .fpga import FpgaLink
+            from .links.fpga import FpgaLink
             board_ids = sorted({self.io.board_id, *(b for b, _ in idle)})
             self._link = FpgaLink(board_ids, **(link_options or {}))
         else:

@@ -52,7 +52,7 @@ from ..model.kinematics import tip_position_fast
 from ..sim import BASE_FIELDS, SimResult
 from .adapter import AdapterState, ControllerAdapter, Cycle
 from .amplifier import EmulatedAmplifier
-from .link import base_transport
+from .links.base import base_transport
 from .timing import Periodic, RoundTripMeter, percentiles_us
 
 #: How long the lock-step driver waits for frames already sent to reach the other side.

@@ -24,8 +24,8 @@ from ..errors import UsageError
 
 from .adapter import ControllerAdapter
 from .amplifier import EmulatedAmplifier
-from .faults import FaultInjector, FaultSpec
-from .frame_log import LoggedTransport
+from .transport.faults import FaultInjector, FaultSpec
+from .transport.frame_log import LoggedTransport
 from .io_config import PsmIoConfig, load_io_config
 from .loop import HilRun, SimClock, WallClock, run_lockstep, run_realtime
 from .timing import RoundTripMeter
@@ -224,7 +224,7 @@ def _transport_pair(transport: str, channel, io: PsmIoConfig,
         # The emulated boards at 127.0.0.1 + board ID (firmware Rev 9) on a free port; the
         # adapter talks to its board's address, as to a real FPGA. No broadcast sockets: the
         # project's adapter addresses its board directly.
-        from .fpga_udp import board_address
+        from .transport.fpga_udp import board_address
 
         board = io.board_id
         port = _free_udp_port(board_address("127.0.0.1", board))
@@ -249,7 +249,7 @@ def _transport_pair(transport: str, channel, io: PsmIoConfig,
 def fpga_transport(io: PsmIoConfig, ip: str | None, link_options: dict, *,
                    port: int | None = None, broadcast: bool = True):
     """The UDP endpoints of the emulated boards of ``io`` for a host pointed at ``ip``."""
-    from .fpga_udp import FpgaUdpTransport
+    from .transport.fpga_udp import FpgaUdpTransport
 
     boards = sorted({io.board_id, *(b for b, _ in getattr(io, "idle_actuators", ()))})
     if port is not None and not 0 <= port <= 0xFFFF:
@@ -281,7 +281,7 @@ def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
                               dict(options.get("link_options") or {}), port=port,
                               broadcast=broadcast)
         if capture is not None:
-            from .packet_capture import PacketCapture
+            from .transport.capture import PacketCapture
             try:
                 link = PacketCapture(link, capture)
             except ValueError:
@@ -318,7 +318,7 @@ def open_adapter(transport: str, *, channel=None, bind: str | None = None,
     ctl = make_controller(controller, period=1.0 / rate)
     if transport == "udp":
         if peer is None and ip is not None:
-            from .fpga_udp import board_address
+            from .transport.fpga_udp import board_address
             try:
                 peer = (board_address(ip, io.board_id), FPGA_PORT)
             except ValueError:

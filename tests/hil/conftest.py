@@ -14,8 +14,8 @@ import cantools
 import pytest
 
 from fgds_fmu.hil import INTERFACES_DIR
-from fgds_fmu.hil.can_codec import QlaCanCodec
-from fgds_fmu.hil.eth_codec import EthLayout, QlaEthCodec
+from fgds_fmu.hil.wire.can_codec import QlaCanCodec
+from fgds_fmu.hil.wire.eth_codec import EthLayout, QlaEthCodec
 from fgds_fmu.hil.io_config import load_io_config
 
 PSM1_BOARD = 6     # sawRobotIO1394-PSM1-28007.json: PSM1 board IDs 6 and 7; joints 1-3 are on board 6

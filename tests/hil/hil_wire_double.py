@@ -17,8 +17,8 @@ class QueueWire(Transport):
     def send(self, frame: bytes) -> None:
         self.sent.append(bytes(frame))
 
-    def recv(self, timeout=None):
-        return self.queue.pop(0) if self.queue else None
+    def _recv_internal(self, timeout):
+        return self.queue.pop(0) if self.queue else None, True
 
     def _close(self) -> None:
         pass

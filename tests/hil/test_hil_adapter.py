@@ -8,7 +8,7 @@ import pytest
 
 from fgds_fmu.control import make_controller
 from fgds_fmu.hil.adapter import ControllerAdapter
-from fgds_fmu.hil.can_codec import BoardControl, CanFrame, ChannelCommand, QlaCanCodec
+from fgds_fmu.hil.wire.can_codec import BoardControl, CanFrame, ChannelCommand, QlaCanCodec
 from fgds_fmu.hil.io_config import DEFAULT_IO_CONFIG, ENCODER_MIDRANGE, load_io_config
 from fgds_fmu.hil.loop import SimClock
 from fgds_fmu.hil.session import open_session

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from fgds_fmu.control import make_controller
-from fgds_fmu.hil import fw_packet as fw
+from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.adapter import AdapterStartError, ControllerAdapter
-from fgds_fmu.hil.fpga import ETH_STATUS_V3, QLA1
+from fgds_fmu.hil.links.fpga import ETH_STATUS_V3, QLA1
 from fgds_fmu.hil.session import open_session
 from fgds_fmu.hil.transport import Transport
 from fgds_fmu.trajectory import SinusoidTrajectory
@@ -47,8 +47,8 @@ class Board(Transport):
                                                    data=self.registers[req.address],
                                                    bus_generation=self.generation))
 
-    def recv(self, timeout=None):
-        return self.replies.pop(0) if self.replies else None
+    def _recv_internal(self, timeout):
+        return self.replies.pop(0) if self.replies else None, True
 
     def _close(self) -> None:
         pass

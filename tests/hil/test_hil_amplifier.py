@@ -6,8 +6,8 @@ import socket
 import pytest
 
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
-from fgds_fmu.hil.can_codec import AdcFeedback, CanFrame, QlaCanCodec, Status
-from fgds_fmu.hil.eth_codec import QlaEthCodec
+from fgds_fmu.hil.wire.can_codec import AdcFeedback, CanFrame, QlaCanCodec, Status
+from fgds_fmu.hil.wire.eth_codec import QlaEthCodec
 from fgds_fmu.hil.io_config import WATCHDOG_TICK_S
 from fgds_fmu.hil.loop import SimClock
 from fgds_fmu.hil.transport import CanTransport, UdpTransport
@@ -304,7 +304,7 @@ class UdpRig:
     """An amplifier on a UDP socket of 127.0.0.1 and a raw host (codec + socket)."""
 
     def __init__(self, **amp_kwargs):
-        from fgds_fmu.hil.fpga_udp import FpgaUdpTransport, board_address
+        from fgds_fmu.hil.transport.fpga_udp import FpgaUdpTransport, board_address
         self.clock = SimClock()
         port = free_udp_port()
         self.amp_udp = FpgaUdpTransport([BOARD], "127.0.0.1", port=port, broadcast=False,

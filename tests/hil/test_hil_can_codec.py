@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from fgds_fmu.hil.can_codec import (MESSAGES, AdcFeedback, ChannelCommand, ControlMode,
+from fgds_fmu.hil.wire.can_codec import (MESSAGES, AdcFeedback, ChannelCommand, ControlMode,
                                     EncoderFeedback, FrameError, QlaCanCodec, Status)
 
 BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json)

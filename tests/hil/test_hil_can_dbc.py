@@ -3,7 +3,7 @@ import random
 
 import pytest
 
-from fgds_fmu.hil.can_codec import (COMMON_SIGNALS, MESSAGES, ControlMode, QlaCanCodec,
+from fgds_fmu.hil.wire.can_codec import (COMMON_SIGNALS, MESSAGES, ControlMode, QlaCanCodec,
                                     frame_id)
 
 BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json); the DBC is written for this board

@@ -4,8 +4,8 @@ import zlib
 
 import pytest
 
-from fgds_fmu.hil.can_codec import FrameError, QlaCanCodec
-from fgds_fmu.hil.crc import crc8_sae_j1850, crc8_update, crc32_1394
+from fgds_fmu.hil.wire.can_codec import FrameError, QlaCanCodec
+from fgds_fmu.hil.wire.crc import crc8_sae_j1850, crc8_update, crc32_1394
 
 
 def test_crc8_check_value():

@@ -18,14 +18,14 @@ from pathlib import Path
 import pytest
 from hil_wire_double import QueueWire
 
-from fgds_fmu.hil import fw_packet as fw
+from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
 from fgds_fmu.hil.cli import default_box_config
-from fgds_fmu.hil.eth_codec import QlaEthCodec
-from fgds_fmu.hil.fpga import ETH_STATUS_V3, QLA1
-from fgds_fmu.hil.fpga_udp import Datagram
+from fgds_fmu.hil.wire.eth_codec import QlaEthCodec
+from fgds_fmu.hil.links.fpga import ETH_STATUS_V3, QLA1
+from fgds_fmu.hil.transport.fpga_udp import Datagram
 from fgds_fmu.hil.loop import SimClock
-from fgds_fmu.hil.packet_capture import read_capture
+from fgds_fmu.hil.transport.capture import read_capture
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "dvrk_host"
 TOOLS = ("qlacommand", "qladisp", "dvrktest", "enctest", "amp1394_check")

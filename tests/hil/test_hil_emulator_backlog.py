@@ -8,10 +8,10 @@ import time
 import pytest
 from hil_wire_double import QueueWire
 
-from fgds_fmu.hil import fw_packet as fw
+from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
 from fgds_fmu.hil.cli import default_box_config
-from fgds_fmu.hil.fpga_udp import Datagram, FpgaUdpTransport
+from fgds_fmu.hil.transport.fpga_udp import Datagram, FpgaUdpTransport
 from fgds_fmu.hil.loop import SimClock
 
 RT_BYTES = 4 * 32                 # the Rev 8/9 real-time block read

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from fgds_fmu.hil import INTERFACES_DIR
-from fgds_fmu.hil.crc import crc32_1394
-from fgds_fmu.hil.eth_codec import (BlockReadRequest, BlockWrite, EthLayout, ExtraData,
+from fgds_fmu.hil.wire.crc import crc32_1394
+from fgds_fmu.hil.wire.eth_codec import (BlockReadRequest, BlockWrite, EthLayout, ExtraData,
                                     PacketError, QlaEthCodec, QuadletWrite, RealtimeRead)
 
 BOARD = 6   # PSM1 (sawRobotIO1394-PSM1-28007.json)

@@ -5,8 +5,8 @@ import time
 
 import pytest
 
-from fgds_fmu.hil.can_codec import CanFrame
-from fgds_fmu.hil.faults import FaultInjector, FaultSpec
+from fgds_fmu.hil.wire.can_codec import CanFrame
+from fgds_fmu.hil.transport.faults import FaultInjector, FaultSpec
 from fgds_fmu.hil.transport import CanTransport, Transport
 
 SPEC = "drop=0.05,dup=0.05,reorder=0.05,corrupt=0.05,delay=0.01,blackout=0.5@0.040"
@@ -23,8 +23,8 @@ class MemoryTransport(Transport):
     def send(self, frame):
         self.sent.append(frame)
 
-    def recv(self, timeout=None):
-        return self.inbox.popleft() if self.inbox else None
+    def _recv_internal(self, timeout):
+        return self.inbox.popleft() if self.inbox else None, True
 
     def _close(self):
         pass

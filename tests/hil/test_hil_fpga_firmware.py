@@ -5,14 +5,14 @@ from __future__ import annotations
 import pytest
 from hil_wire_double import QueueWire
 
-from fgds_fmu.hil import fw_packet as fw
+from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
 from fgds_fmu.hil.cli import default_box_config
-from fgds_fmu.hil.eth_codec import QlaEthCodec
-from fgds_fmu.hil.eth_links import EthHostLink
-from fgds_fmu.hil.fpga_udp import Datagram
-from fgds_fmu.hil.fw_packet import ToSubnet
-from fgds_fmu.hil.link import AxisRequest, BoardRequest
+from fgds_fmu.hil.wire.eth_codec import QlaEthCodec
+from fgds_fmu.hil.links.eth_links import EthHostLink
+from fgds_fmu.hil.transport.fpga_udp import Datagram
+from fgds_fmu.hil.wire.fw_packet import ToSubnet
+from fgds_fmu.hil.links.base import AxisRequest, BoardRequest
 from fgds_fmu.hil.loop import SimClock
 
 POWER_ON = 0x000C0000            # STATUS / BOARD_CONTROL: power mask + value
@@ -123,7 +123,7 @@ def test_host_ip_assignment_goes_to_the_subnet_broadcast_and_sequences_skip_zero
 
 
 def test_requests_of_another_generation_are_dropped_only_through_the_bridge():
-    from fgds_fmu.hil.fpga import FpgaLink
+    from fgds_fmu.hil.links.fpga import FpgaLink
     bridge = FpgaLink([6, 7], firmware_version=8, bus_generation=2)
     stale = fw.encode_quadlet_read(0, 1, 4, no_forward=False, bus_generation=1)
     assert bridge.accept(Datagram(stale)) is None and bridge.ignored["bus_generation"] == 1

@@ -10,8 +10,8 @@ import can
 import pytest
 
 from fgds_fmu.hil import INTERFACES_DIR
-from fgds_fmu.hil.can_codec import QlaCanCodec
-from fgds_fmu.hil.frame_log import FrameLog, LoggedTransport
+from fgds_fmu.hil.wire.can_codec import QlaCanCodec
+from fgds_fmu.hil.transport.frame_log import FrameLog, LoggedTransport
 from fgds_fmu.hil.transport import CanTransport
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -86,8 +86,8 @@ def test_unsupported_suffix_and_default(tmp_path):
 _CHILD = textwrap.dedent("""
     import os, signal, sys, time
     import can
-    from fgds_fmu.hil.can_codec import QlaCanCodec
-    from fgds_fmu.hil.frame_log import FrameLog
+    from fgds_fmu.hil.wire.can_codec import QlaCanCodec
+    from fgds_fmu.hil.transport.frame_log import FrameLog
 
     path, n, mode = sys.argv[1], int(sys.argv[2]), sys.argv[3]
     codec = QlaCanCodec(6)

@@ -5,15 +5,15 @@ import collections
 import random
 import socket
 
-from fgds_fmu.hil import fw_packet
+from fgds_fmu.hil.wire import fw_packet
 
 import numpy as np
 
 from fgds_fmu.control import make_controller
 from fgds_fmu.hil.adapter import AdapterState, ControllerAdapter
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
-from fgds_fmu.hil.can_codec import CanFrame
-from fgds_fmu.hil.eth_codec import QlaEthCodec
+from fgds_fmu.hil.wire.can_codec import CanFrame
+from fgds_fmu.hil.wire.eth_codec import QlaEthCodec
 from fgds_fmu.hil.loop import SimClock
 from fgds_fmu.hil.session import open_session
 from fgds_fmu.hil.transport import Transport, UdpTransport
@@ -34,8 +34,8 @@ class Inbox(Transport):
     def send(self, frame):
         self.sent.append(frame)
 
-    def recv(self, timeout=None):
-        return self.inbox.popleft() if self.inbox else None
+    def _recv_internal(self, timeout):
+        return self.inbox.popleft() if self.inbox else None, True
 
     def _close(self):
         pass

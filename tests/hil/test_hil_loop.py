@@ -8,7 +8,7 @@ import pytest
 from fgds_fmu.control import make_controller
 from fgds_fmu.hil.adapter import ControllerAdapter
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
-from fgds_fmu.hil.faults import FaultInjector
+from fgds_fmu.hil.transport.faults import FaultInjector
 from fgds_fmu.hil.loop import SimClock, run_lockstep
 from fgds_fmu.hil.session import open_session
 from fgds_fmu.hil.transport import CanTransport, Transport, UdpTransport
@@ -86,8 +86,8 @@ class Spy(Transport):
         self.sent.append((frame, len(self.origin.sent)) if self.origin else frame)
         self.inner.send(frame)
 
-    def recv(self, timeout=None):
-        return self.inner.recv(timeout)
+    def _recv_internal(self, timeout):
+        return self.inner.recv(timeout), True
 
     def _close(self):
         self.inner.close()
@@ -194,7 +194,7 @@ def _pair(transport, channel):
         return CanTransport("virtual", channel), CanTransport("virtual", channel)
     import socket
 
-    from fgds_fmu.hil.fpga_udp import FpgaUdpTransport, board_address
+    from fgds_fmu.hil.transport.fpga_udp import FpgaUdpTransport, board_address
     address = board_address("127.0.0.1", 6)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind((address, 0))

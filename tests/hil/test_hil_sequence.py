@@ -1,7 +1,7 @@
 """Rolling sequence counters: sender and receive-side classification."""
 import pytest
 
-from fgds_fmu.hil.sequence import SeqClass, SequenceCounter, SequenceCounters, SequenceTracker
+from fgds_fmu.hil.wire.sequence import SeqClass, SequenceCounter, SequenceCounters, SequenceTracker
 
 NEW, DUP, STALE = SeqClass.NEW, SeqClass.DUPLICATE, SeqClass.STALE
 

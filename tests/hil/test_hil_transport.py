@@ -5,7 +5,7 @@ import time
 import can
 import pytest
 
-from fgds_fmu.hil.can_codec import CanFrame, QlaCanCodec
+from fgds_fmu.hil.wire.can_codec import CanFrame, QlaCanCodec
 from fgds_fmu.hil.transport import CanTransport, TransportClosedError, UdpTransport
 
 
@@ -46,6 +46,44 @@ def test_can_drops_frames_outside_the_protocol(virtual_channel):
         finally:
             other.shutdown()
 
+
+
+def test_can_wraps_a_bus_the_user_made_and_leaves_it_open(virtual_channel):
+    bus = can.Bus(interface="virtual", channel=virtual_channel)
+    peer = CanTransport("virtual", virtual_channel)
+    try:
+        wrapped = CanTransport.wrap(bus)
+        peer.send(CanFrame(0x026, bytes(8)))
+        assert wrapped.recv(timeout=1.0) == CanFrame(0x026, bytes(8))
+        wrapped.close()
+        peer.send(CanFrame(0x027, bytes(8)))
+        assert bus.recv(timeout=1.0).arbitration_id == 0x027     # still the caller's
+        with pytest.raises(ValueError, match="not a python-can bus"):
+            CanTransport.wrap("can0")
+    finally:
+        peer.close()
+        bus.shutdown()
+
+
+def test_a_wrapped_bus_is_shut_down_when_asked(virtual_channel):
+    bus = can.Bus(interface="virtual", channel=virtual_channel)
+    CanTransport.wrap(bus, shutdown=True).close()
+    with pytest.raises(can.CanOperationError):
+        bus.send(can.Message(arbitration_id=1, is_extended_id=False))
+
+
+def test_a_dropped_frame_does_not_end_the_wait_early(virtual_channel):
+    """The receive template waits on for the time left after a frame it drops."""
+    with CanTransport("virtual", virtual_channel) as receiver:
+        other = can.Bus(interface="virtual", channel=virtual_channel)
+        try:
+            other.send(can.Message(arbitration_id=0x026, data=bytes(8), is_extended_id=True))
+            start = time.monotonic()
+            assert receiver.recv(timeout=0.05) is None
+            assert time.monotonic() - start >= 0.04
+            assert receiver.counters.dropped == 1 and receiver.counters.received == 0
+        finally:
+            other.shutdown()
 
 def test_can_send_validation_and_close(virtual_channel):
     transport = CanTransport("virtual", virtual_channel)
@@ -123,7 +161,7 @@ def test_fpga_endpoints_share_one_port_and_survive_a_failed_multicast_join(monke
     multicast join leaves the other sockets open and says why."""
     import socket as socket_module
 
-    from fgds_fmu.hil import fpga_udp
+    from fgds_fmu.hil.transport import fpga_udp
 
     t = fpga_udp.FpgaUdpTransport([6, 7], port=0, multicast=False)
     try:

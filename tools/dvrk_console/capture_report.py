@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/dvrk_console/capture_report.py run.jsonl [--timeout-ms 20]
 
-Prints, from the capture alone (fgds_fmu.hil.packet_capture, fw_packet):
+Prints, from the capture alone (fgds_fmu.hil.transport.capture, fw_packet):
 
 * every kind of request (tcode, board, address space and register) with its count, how
   many reads were answered, and the worst answer latency;
@@ -24,9 +24,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from fgds_fmu.hil import fw_packet as fw  # noqa: E402
-from fgds_fmu.hil.eth_codec import PacketError  # noqa: E402
-from fgds_fmu.hil.packet_capture import read_capture  # noqa: E402
+from fgds_fmu.hil.wire import fw_packet as fw  # noqa: E402
+from fgds_fmu.hil.wire.eth_codec import PacketError  # noqa: E402
+from fgds_fmu.hil.transport.capture import read_capture  # noqa: E402
 
 SPACES = {0x0: "main", 0x1: "hub", 0x2: "PROM", 0x3: "QLA-PROM", 0x4: "eth", 0x5: "fw",
           0x6: "Dallas", 0x7: "data-buf", 0x8: "waveform", 0x9: "ctrl", 0xA: "ESPM",

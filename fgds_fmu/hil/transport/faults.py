@@ -26,9 +26,9 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Literal, TypeVar
 
-from ..errors import UsageError
-from .can_codec import CanFrame
-from .transport import Transport, _deadline, _remaining
+from ...errors import UsageError
+from ..wire.can_codec import CanFrame
+from .base import Transport, deadline_after, remaining
 
 F = TypeVar("F", CanFrame, bytes)
 Direction = Literal["send", "recv", "both"]
@@ -312,25 +312,20 @@ class FaultInjector(Transport[F]):
         if self._rx is not None:
             self._ready.extend(self._rx.flush(now))
 
-    def recv(self, timeout: float | None = None) -> F | None:
-        self._check_open()
+    def _recv_internal(self, timeout: float | None) -> tuple[F | None, bool]:
         if self._rx is None:
-            frame = self.inner.recv(timeout)
-        else:
-            frame = self._recv_impaired(timeout)
-        if frame is not None:
-            self.counters.received += 1
-        return frame
+            return self.inner.recv(timeout), True
+        return self._recv_impaired(timeout), True
 
     def _recv_impaired(self, timeout: float | None) -> F | None:
-        deadline = _deadline(timeout)
+        deadline = deadline_after(timeout)
         rx = self._rx
         while True:
             now = self._now()
             self._ready.extend(rx.due(now))
             if self._ready:
                 return self._ready.popleft()
-            remaining = wait = _remaining(deadline)
+            left = wait = remaining(deadline)
             release = rx.next_release_time()
             if self._wall_clock and release is not None:
                 # Wake up when a delayed frame falls due, not only when new frames come.
@@ -339,7 +334,7 @@ class FaultInjector(Transport[F]):
             frame = self.inner.recv(wait)
             if frame is not None:
                 self._ready.extend(rx.submit(frame, self._now()))
-            elif remaining is not None and _remaining(deadline) == 0.0:
+            elif left is not None and remaining(deadline) == 0.0:
                 self._ready.extend(rx.due(self._now()))
                 return self._ready.popleft() if self._ready else None
 

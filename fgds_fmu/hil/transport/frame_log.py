@@ -22,8 +22,8 @@ from typing import Any, Callable, Iterable
 
 import can
 
-from .can_codec import CanFrame
-from .transport import Transport
+from ..wire.can_codec import CanFrame
+from .base import Transport
 
 SUPPORTED_SUFFIXES = (".log", ".asc", ".blf")
 DEFAULT_SUFFIX = ".log"
@@ -135,13 +135,11 @@ class LoggedTransport(Transport[CanFrame]):
         self.counters.sent += 1
         self.log.log(frame, is_rx=False)
 
-    def recv(self, timeout: float | None = None) -> CanFrame | None:
-        self._check_open()
+    def _recv_internal(self, timeout: float | None) -> tuple[CanFrame | None, bool]:
         frame = self.inner.recv(timeout)
         if frame is not None:
-            self.counters.received += 1
             self.log.log(frame, is_rx=True)
-        return frame
+        return frame, True
 
     def _close(self) -> None:
         try:

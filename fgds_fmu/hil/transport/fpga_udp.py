@@ -28,11 +28,10 @@ import socket
 import struct
 from typing import Iterable
 
-from .fw_packet import MULTICAST_GROUP, subnet_broadcast
-from .transport import Transport, _deadline, _remaining
+from ..wire.fw_packet import MULTICAST_GROUP, subnet_broadcast
+from .base import MAX_DATAGRAM, Transport, deadline_after, remaining
 
 FPGA_PORT = 1394
-_MAX_DATAGRAM = 65535
 #: socket(7) SO_TIMESTAMPNS (Linux): the kernel's receive time of each datagram, which orders
 #: the datagrams of several sockets as they arrived; 0 where the platform has none
 _SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35 if hasattr(socket, "AF_PACKET") else 0)
@@ -152,17 +151,15 @@ class FpgaUdpTransport(Transport[bytes]):
         sock.sendto(frame, self._last_source)
         self.counters.sent += 1
 
-    def recv(self, timeout: float | None = None) -> bytes | None:
-        self._check_open()
-        deadline = _deadline(timeout)
+    def _recv_internal(self, timeout: float | None) -> tuple[bytes | None, bool]:
+        deadline = deadline_after(timeout)
         socks = list(self._socks)
         while True:
             for sock in socks:
                 try:
-                    payload, ancillary, _flags, source = sock.recvmsg(_MAX_DATAGRAM, _ANCILLARY)
+                    payload, ancillary, _flags, source = sock.recvmsg(MAX_DATAGRAM, _ANCILLARY)
                 except BlockingIOError:
                     continue
-                self.counters.received += 1
                 self._last_source = source[:2]
                 datagram = Datagram(payload)
                 datagram.via, datagram.source = self._socks[sock], source[:2]
@@ -170,13 +167,10 @@ class FpgaUdpTransport(Transport[bytes]):
                     if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS:
                         sec, nsec = _TIMESPEC.unpack_from(data)
                         datagram.stamp = sec + 1e-9 * nsec
-                return datagram
-            remaining = _remaining(deadline)
-            if remaining == 0.0:
-                return None
-            readable, _, _ = select.select(socks, [], [], remaining)
-            if not readable:
-                return None
+                return datagram, True
+            left = remaining(deadline)
+            if left == 0.0 or not select.select(socks, [], [], left)[0]:
+                return None, True
 
     def _close(self) -> None:
         for sock in self._socks:

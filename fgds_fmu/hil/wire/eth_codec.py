@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple, Sequence, Union
 
-from . import INTERFACES_DIR
+from .. import INTERFACES_DIR
 from .crc import crc32_1394
 
 DEFAULT_LAYOUT = INTERFACES_DIR / "qla_ethernet.json"

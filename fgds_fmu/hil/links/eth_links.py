@@ -11,21 +11,21 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from . import fw_packet as fw
-from .fw_packet import ToAll, ToSubnet
-from .eth_codec import (
+from ..wire import fw_packet as fw
+from ..wire.fw_packet import ToAll, ToSubnet
+from ..wire.eth_codec import (
     PacketError,
     EthLayout,
     QlaEthCodec,
     RealtimeRead,
 )
-from .io_config import (
+from ..io_config import (
     ENCODER_PERIOD_MAX,
     SYSCLK_HZ,
     counts_per_s_to_encoder_period,
     encoder_period_to_counts_per_s,
 )
-from .link import (
+from .base import (
     CHANNELS,
     AxisRequest,
     BoardRequest,
@@ -34,7 +34,7 @@ from .link import (
     Reading,
     sum_sequence_counters,
 )
-from .sequence import SeqClass, SequenceCounter, SequenceTracker
+from ..wire.sequence import SeqClass, SequenceCounter, SequenceTracker
 
 _U32_MAX = 0xFFFFFFFF
 

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Iterator, NamedTuple
 
-from .transport import Transport
+from .base import Transport
 
 
 class CapturedPacket(NamedTuple):
@@ -56,11 +56,11 @@ class PacketCapture(Transport[bytes]):
         self.inner.send(frame)
         self._write("tx", frame)
 
-    def recv(self, timeout: float | None = None) -> bytes | None:
+    def _recv_internal(self, timeout: float | None) -> tuple[bytes | None, bool]:
         frame = self.inner.recv(timeout)
         if frame is not None:
             self._write("rx", frame, getattr(frame, "via", None))
-        return frame
+        return frame, True
 
     def reply_to(self, frame) -> None:
         self.inner.reply_to(frame)

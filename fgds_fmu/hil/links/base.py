@@ -15,10 +15,10 @@ import collections
 from dataclasses import dataclass, field
 from typing import NamedTuple, Union
 
-from .can_codec import NUM_CHANNELS, FrameError
-from .eth_codec import PacketError
-from .sequence import SequenceCounters, SequenceTracker
-from .transport import Transport, UdpTransport
+from ..wire.can_codec import NUM_CHANNELS, FrameError
+from ..wire.eth_codec import PacketError
+from ..wire.sequence import SequenceCounters, SequenceTracker
+from ..transport import Transport, UdpTransport
 
 CHANNELS = tuple(range(1, NUM_CHANNELS + 1))
 

@@ -38,11 +38,11 @@ import collections
 import struct
 from typing import Iterable, NamedTuple
 
-from . import fw_packet as fw
-from .eth_codec import PacketError, QlaEthCodec
+from ..wire import fw_packet as fw
+from ..wire.eth_codec import PacketError, QlaEthCodec
 from .eth_links import _Registers, realtime_read
-from .io_config import ENCODER_MIDRANGE, SYSCLK_HZ
-from .link import (
+from ..io_config import ENCODER_MIDRANGE, SYSCLK_HZ
+from .base import (
     CHANNELS,
     AxisRequest,
     BoardRequest,

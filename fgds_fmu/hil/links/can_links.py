@@ -14,7 +14,7 @@ two sampling instants into one measurement.
 """
 from __future__ import annotations
 
-from .can_codec import (
+from ..wire.can_codec import (
     MESSAGES,
     AdcFeedback,
     BoardControl,
@@ -27,8 +27,8 @@ from .can_codec import (
     Timestamp,
     frame_id,
 )
-from .io_config import SYSCLK_HZ
-from .link import (
+from ..io_config import SYSCLK_HZ
+from .base import (
     AxisRequest,
     BoardRequest,
     ChannelReading,
@@ -37,7 +37,7 @@ from .link import (
     Request,
     sum_sequence_counters,
 )
-from .sequence import SeqClass, SequenceCounter, SequenceTracker
+from ..wire.sequence import SeqClass, SequenceCounter, SequenceTracker
 
 _TICKS_MOD = 1 << 32
 _VELOCITY_MAX = (1 << 22) - 1     # signed 23-bit ENC_VELOCITY field
