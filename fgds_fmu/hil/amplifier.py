@@ -139,6 +139,14 @@ class _Channel:
     error_since: float | None = None  # current check: mismatch seen since
     encoder_offset: int = 0           # counts added by a preload
     fault_current: float = 0.0        # A drawn beyond the setpoint (inject_current_fault)
+    # Caches of what the board reads back, redone when what they follow changes: the
+    # current ADC with the amplifier on (for that current, A) and off, and an idle
+    # actuator's whole reading (for the fields it depends on).
+    adc_on_current: float = math.nan
+    adc_on: int = 0
+    adc_off: int | None = None
+    idle_key: tuple | None = None
+    idle_reading: ChannelReading | None = None
 
 
 @dataclass
@@ -538,8 +546,14 @@ class EmulatedAmplifier:
     def _measured_bits(self, c: _Channel, on: bool) -> int:
         if c.actuator is None:
             return _NOMINAL_ZERO_BITS
-        current = (c.current + c.fault_current) if on else 0.0
-        return c.actuator.current_to_adc(current).value
+        if not on:
+            if c.adc_off is None:
+                c.adc_off = c.actuator.current_to_adc(0.0).value
+            return c.adc_off
+        current = c.current + c.fault_current
+        if current != c.adc_on_current:
+            c.adc_on_current, c.adc_on = current, c.actuator.current_to_adc(current).value
+        return c.adc_on
 
     def inject_current_fault(self, channel: int, amps: float,
                              board_id: int | None = None) -> None:
@@ -646,31 +660,43 @@ class EmulatedAmplifier:
         for ch, c in b.channels.items():
             on = board_on and c.enable_request and not c.safety_disable    # _amp_on
             act = c.actuator
-            if act is None:
-                counts, velocity, since, pot = c.encoder_offset, 0.0, math.inf, 0
-            elif c.joint is None:
-                # An idle actuator (the instrument's): at rest at its zero position.
-                counts, velocity, since = c.encoder_offset, 0.0, math.inf
-                pot = act.position_to_pot(0.0).value
-            else:
-                q, qd = q_all[c.joint], qd_all[c.joint]
-                # The IO configuration's encoder line, kept unrounded for the edge timing.
-                exact = act.bits_to_position.invert(q) + c.encoder_offset
-                counts = round(exact)
-                velocity = act.velocity_to_counts_per_s(qd)
-                # The last edge was the integer count just passed in the direction of motion.
-                part = exact - math.floor(exact) if velocity > 0 else math.ceil(exact) - exact
-                since = part / abs(velocity) if velocity else math.inf
-                pot = act.position_to_pot(q).value
+            if act is None or c.joint is None:
+                key = (on, c.encoder_offset, c.enable_request, c.safety_disable,
+                       c.current_limited, c.setpoint, c.current, c.fault_current)
+                if c.idle_key != key:
+                    c.idle_key, c.idle_reading = key, self._idle_reading(c, on)
+                channels[ch] = c.idle_reading
+                continue
+            q, qd = q_all[c.joint], qd_all[c.joint]
+            # The IO configuration's encoder line, kept unrounded for the edge timing.
+            exact = act.bits_to_position.invert(q) + c.encoder_offset
+            counts = round(exact)
+            velocity = act.velocity_to_counts_per_s(qd)
+            # The last edge was the integer count just passed in the direction of motion.
+            part = exact - math.floor(exact) if velocity > 0 else math.ceil(exact) - exact
+            since = part / abs(velocity) if velocity else math.inf
             channels[ch] = ChannelReading(
                 encoder=(counts + ENCODER_MIDRANGE) & ENCODER_MASK,
                 overflow=not -ENCODER_MIDRANGE <= counts < ENCODER_MIDRANGE,
-                velocity=velocity, since_edge_s=since, pot=pot,
+                velocity=velocity, since_edge_s=since, pot=act.position_to_pot(q).value,
                 current=self._measured_bits(c, on), amp_status=on,
                 enable_request=c.enable_request, safety_amp_disable=c.safety_disable,
                 current_limited=c.current_limited, setpoint=c.setpoint)
         return Reading(t, b.power, self._mv_good(b, t), b.relay, b.watchdog_timeout,
                        channels)
+
+    def _idle_reading(self, c: _Channel, on: bool) -> ChannelReading:
+        """A channel without a joint: no actuator, or an idle one (the instrument's) at rest
+        at its zero position."""
+        pot = 0 if c.actuator is None else c.actuator.position_to_pot(0.0).value
+        counts = c.encoder_offset
+        return ChannelReading(
+            encoder=(counts + ENCODER_MIDRANGE) & ENCODER_MASK,
+            overflow=not -ENCODER_MIDRANGE <= counts < ENCODER_MIDRANGE,
+            velocity=0.0, since_edge_s=math.inf, pot=pot,
+            current=self._measured_bits(c, on), amp_status=on,
+            enable_request=c.enable_request, safety_amp_disable=c.safety_disable,
+            current_limited=c.current_limited, setpoint=c.setpoint)
 
     def _reading(self) -> Reading:
         return self.reading(None)

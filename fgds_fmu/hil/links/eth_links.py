@@ -63,14 +63,28 @@ class _Registers:
                      "RUN_COUNTER", "MOTOR_STATUS", "DAC_COMMAND", "BOARD_CONTROL",
                      "STATUS_WRITE", "WATCHDOG", "ENC_PRELOAD"):
             setattr(self, name, _Bits(layout, name))
+        m = self.MOTOR_STATUS
+        #: the shifts :func:`_channel_quadlets` puts each channel field at
+        self.channel_shifts = (
+            self.ADC.POT[0], self.ADC.CURRENT[0],
+            self.ENC_POSITION.POSITION[0], self.ENC_POSITION.OVERFLOW[0],
+            self.ENC_PERIOD.PERIOD[0], self.ENC_PERIOD.DIRECTION[0], self.ENC_PERIOD.OVERFLOW[0],
+            self.ENC_QTR.PERIOD[0], self.ENC_QTR.DIRECTION[0], self.ENC_QTR.OVERFLOW[0],
+            self.RUN_COUNTER.TIME[0], _put(1, self.RUN_COUNTER.OVERFLOW),
+            m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0], m.CURRENT_CONTROL[0],
+            m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
 
 
 def realtime_read(r: _Registers, board_id: int, reading: Reading,
-              last_read: float | None, temperature: int = 0) -> RealtimeRead:
+                  last_read: float | None, temperature: int = 0,
+                  cache: dict | None = None) -> RealtimeRead:
     """The Rev 8/9 real-time block of one board for the sample ``reading``.
 
     ``last_read`` is the clock of the previous block read (None: none yet): TIMESTAMP is the
     sysclk ticks since then, less one (the counter clears on read and the host adds 1).
+    ``cache`` (a dict the caller keeps) holds the quadlets of channels at rest, which on a
+    PSM controller box are most of them (the instrument's four actuators): a channel
+    reading at rest gives the same quadlets every period.
     """
     elapsed = reading.clock - (0.0 if last_read is None else last_read)
     timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
@@ -87,35 +101,46 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
     # adapter and tool inputs are among them, so an emulated arm reports none of them.
     digin = (_put(reading.mv_good, r.DIGIN.MV_FB) | _put(0xF, r.DIGIN.HOME)
              | _put(0xF, r.DIGIN.POS_LIMIT) | _put(0xF, r.DIGIN.NEG_LIMIT))
-    # Shifts as locals: this runs once per period for 4 channels x 7 quadlets.
-    pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
-    pos_s, ovf_s = r.ENC_POSITION.POSITION[0], r.ENC_POSITION.OVERFLOW[0]
-    per_s, dir_s, pov_s = (r.ENC_PERIOD.PERIOD[0], r.ENC_PERIOD.DIRECTION[0],
-                           r.ENC_PERIOD.OVERFLOW[0])
-    qtr_s, qdir_s, qov_s = r.ENC_QTR.PERIOD[0], r.ENC_QTR.DIRECTION[0], r.ENC_QTR.OVERFLOW[0]
-    run_s, run_ov = r.RUN_COUNTER.TIME[0], _put(1, r.RUN_COUNTER.OVERFLOW)
-    m = r.MOTOR_STATUS
-    on_s, req_s, cc_s, saf_s, set_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
-                                       m.CURRENT_CONTROL[0],
-                                       m.SAFETY_AMP_DISABLE[0], m.LAST_SETPOINT[0])
-    adc, pos, period, qtr, run, mstat = [], [], [], [], [], []
+    shifts = r.channel_shifts
+    words = []
     for ch in CHANNELS:
         c = reading.channels[ch]
-        adc.append(c.pot << pot_s | c.current << cur_s)
-        pos.append(c.encoder << pos_s | c.overflow << ovf_s)
-        ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
-        period.append(ticks << per_s | direction << dir_s | overflow << pov_s)
-        # Constant velocity over the last cycle: each quarter took a quarter period.
-        qtr.append((ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s)
-        since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
-        run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
-                   else ENCODER_PERIOD_MAX << run_s | run_ov)
-        # Current mode always (bit 20, MotorChannelQLA.v cur_ctrl); the emulator's clamp has
-        # no firmware bit, so it is not reported here.
-        mstat.append(c.amp_status << on_s | c.enable_request << req_s | 1 << cc_s
-                     | c.safety_amp_disable << saf_s | c.setpoint << set_s)
-    return RealtimeRead(timestamp, status, digin, temperature, tuple(adc), tuple(pos),
-                        tuple(period), tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
+        if cache is not None and c.velocity == 0.0:
+            w = cache.get(c)
+            if w is None:
+                if len(cache) > _CHANNEL_CACHE_MAX:
+                    cache.clear()
+                w = cache[c] = _channel_quadlets(c, shifts)
+        else:
+            w = _channel_quadlets(c, shifts)
+        words.append(w)
+    adc, pos, period, qtr, run, mstat = zip(*words)
+    return RealtimeRead(timestamp, status, digin, temperature, adc, pos, period, qtr, qtr,
+                        run, mstat)
+
+
+#: channel readings at rest kept by a cache of :func:`realtime_read` (beyond: start again)
+_CHANNEL_CACHE_MAX = 4096
+
+
+def _channel_quadlets(c: ChannelReading, shifts: tuple) -> tuple[int, ...]:
+    """ADC, encoder position, period, quarter period, running counter and motor status
+    quadlets of one channel."""
+    (pot_s, cur_s, pos_s, ovf_s, per_s, dir_s, pov_s, qtr_s, qdir_s, qov_s, run_s, run_ov,
+     on_s, req_s, cc_s, saf_s, set_s) = shifts
+    ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
+    since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
+    return (c.pot << pot_s | c.current << cur_s,
+            c.encoder << pos_s | c.overflow << ovf_s,
+            ticks << per_s | direction << dir_s | overflow << pov_s,
+            # Constant velocity over the last cycle: each quarter took a quarter period.
+            (ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s,
+            round(since) << run_s if since <= ENCODER_PERIOD_MAX
+            else ENCODER_PERIOD_MAX << run_s | run_ov,
+            # Current mode always (bit 20, MotorChannelQLA.v cur_ctrl); the emulator's
+            # clamp has no firmware bit, so it is not reported here.
+            c.amp_status << on_s | c.enable_request << req_s | 1 << cc_s
+            | c.safety_amp_disable << saf_s | c.setpoint << set_s)
 
 
 #: The host library's three protocols (BasePort::ParseProtocol short names): sequential

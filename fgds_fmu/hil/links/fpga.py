@@ -138,6 +138,7 @@ class FpgaLink:
         self._by_node = {r.node: b for b, r in self.boards.items()}
         self._codecs = {b: QlaEthCodec(b) for b in ids}
         self._r = _Registers(self._codecs[ids[0]].layout)
+        self._channel_cache: dict = {}      # realtime_read: quadlets of channels at rest
         self._counters = LinkCounters()
         #: requests ignored as the firmware ignores them, by reason (not errors)
         self.ignored: collections.Counter = collections.Counter()
@@ -377,7 +378,8 @@ class FpgaLink:
         STATUS or DIGIN does not)."""
         regs = self.boards[b]
         reading = amp.reading(b)
-        data = realtime_read(self._r, b, reading, regs.last_read, self._temperature())
+        data = realtime_read(self._r, b, reading, regs.last_read, self._temperature(),
+                             self._channel_cache)
         if restart_timestamp:
             regs.last_read = reading.clock
         return self._codecs[b].pack_realtime_read(data)
