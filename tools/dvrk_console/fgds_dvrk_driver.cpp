@@ -24,6 +24,10 @@
 // calls system/Main "home" (which powers the arms on first) FGDS_DRIVER_HOME_AFTER seconds
 // after start (default 2), and every FGDS_DRIVER_REPORT seconds (default 1) the period
 // statistics of the IO component and of the arm, and the arm's measured joint positions.
+// With FGDS_DRIVER_MOVE_AFTER set (s), that long after the arm reports HOMED it sends the
+// arm a move_jp to its measured position plus FGDS_DRIVER_MOVE (comma-separated offsets of
+// the first joints, rad or m; default 0.2,0.1,0.02), and from then on each report prints
+// the largest distance of those joints to the goal (MOVE_ERROR).
 // Every line starts with "fgds-driver [t]", t in s since the console started.
 //
 // Build it against a built console (cisst and sawIntuitiveResearchKit headers and
@@ -31,6 +35,7 @@
 //   g++ -std=c++17 -O2 -shared -fPIC -o libfgds_dvrk_driver.so fgds_dvrk_driver.cpp \
 //       -I$P/include $(pkg-config --cflags jsoncpp) -L$P/lib -lcisstMultiTask -lcisstParameterTypes -lcisstVector \
 //       -lcisstOSAbstraction -lcisstCommon
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -42,7 +47,10 @@
 #include <cisstMultiTask/mtsManagerLocal.h>
 #include <cisstMultiTask/mtsTaskPeriodic.h>
 #include <cisstParameterTypes/prmKeyValue.h>
+#include <cisstParameterTypes/prmPositionJointSet.h>
 #include <cisstParameterTypes/prmStateJoint.h>
+
+#include <vector>
 
 class fgds_dvrk_driver: public mtsTaskPeriodic
 {
@@ -66,6 +74,7 @@ private:
     } m_main;
     struct {
         mtsFunctionRead period_statistics, measured_js;
+        mtsFunctionWrite move_jp;
     } m_arm;
     struct {
         mtsFunctionRead period_statistics, period_statistics_read, period_statistics_write;
@@ -73,6 +82,9 @@ private:
     double m_start = 0.0, m_home_after = 2.0, m_report = 1.0, m_last_report = 0.0;
     bool m_home_sent = false;
     std::string m_arm_name = "PSM1";
+    double m_move_after = -1.0, m_homed_at = -1.0;   // s; < 0: no move / not homed yet
+    std::vector<double> m_move_offsets{0.2, 0.1, 0.02}, m_goal;
+    bool m_move_sent = false;
 
     static double Env(const char * name, double fallback) {
         const char * value = std::getenv(name);
@@ -100,7 +112,11 @@ private:
     void OnSystemArmState(const prmKeyValue & kv) {
         Print("SYSTEM_ARM_STATE", kv.Key + " " + (kv.Value.empty() ? "-" : kv.Value));
     }
-    void OnArmState(const std::string & state) { Print("ARM_STATE", m_arm_name + " " + state); }
+    void OnArmState(const std::string & state) {
+        Print("ARM_STATE", m_arm_name + " " + state);
+        if (state == "HOMED" && m_homed_at < 0.0) m_homed_at = Now() - m_start;
+    }
+    void Move(void);
     void OnArmDesiredState(const std::string & state) {
         Print("ARM_DESIRED_STATE", m_arm_name + " " + state);
     }
@@ -115,6 +131,13 @@ void fgds_dvrk_driver::Init(void)
 {
     m_home_after = Env("FGDS_DRIVER_HOME_AFTER", 2.0);
     m_report = Env("FGDS_DRIVER_REPORT", 1.0);
+    m_move_after = Env("FGDS_DRIVER_MOVE_AFTER", -1.0);
+    if (const char * offsets = std::getenv("FGDS_DRIVER_MOVE")) {
+        m_move_offsets.clear();
+        std::stringstream list(offsets);
+        std::string item;
+        while (std::getline(list, item, ',')) m_move_offsets.push_back(std::atof(item.c_str()));
+    }
     if (const char * arm_name = std::getenv("FGDS_DRIVER_ARM")) {
         m_arm_name = arm_name;
     }
@@ -127,6 +150,7 @@ void fgds_dvrk_driver::Init(void)
     mtsInterfaceRequired * arm = AddInterfaceRequired("Arm", MTS_OPTIONAL);
     arm->AddFunction("period_statistics", m_arm.period_statistics);
     arm->AddFunction("measured_js", m_arm.measured_js);
+    arm->AddFunction("move_jp", m_arm.move_jp);
     arm->AddEventHandlerWrite(&fgds_dvrk_driver::OnArmState, this, "current_state");
     arm->AddEventHandlerWrite(&fgds_dvrk_driver::OnArmDesiredState, this, "desired_state");
     mtsInterfaceRequired * io = AddInterfaceRequired("IO", MTS_OPTIONAL);
@@ -145,10 +169,35 @@ void fgds_dvrk_driver::Run(void)
         Print("INFO", "calling system/Main home (power on, then home every arm)");
         m_main.home();
     }
+    if (!m_move_sent && m_move_after >= 0.0 && m_homed_at >= 0.0 && t >= m_homed_at + m_move_after) {
+        m_move_sent = true;
+        Move();
+    }
     if (m_report > 0.0 && t - m_last_report >= m_report) {
         m_last_report = t;
         Report();
     }
+}
+
+void fgds_dvrk_driver::Move(void)
+{
+    prmStateJoint js;
+    if (!m_arm.measured_js.IsValid() || !m_arm.measured_js(js).IsOK() || !m_arm.move_jp.IsValid()) {
+        Print("ERROR", "move_jp: the arm's measured_js or move_jp is not available");
+        return;
+    }
+    prmPositionJointSet goal;
+    goal.Goal().SetSize(js.Position().size());
+    m_goal.assign(js.Position().begin(), js.Position().end());
+    std::ostringstream text;
+    text << "move_jp goal";
+    for (size_t i = 0; i < m_goal.size(); ++i) {
+        if (i < m_move_offsets.size()) m_goal[i] += m_move_offsets[i];
+        goal.Goal()[i] = m_goal[i];
+        text << " " << m_goal[i];
+    }
+    Print("MOVE", text.str());
+    m_arm.move_jp(goal);
 }
 
 void fgds_dvrk_driver::Timing(const char * who, mtsFunctionRead & read)
@@ -181,5 +230,16 @@ void fgds_dvrk_driver::Report(void)
             q << " " << js.Position()[i];
         }
         Print("JOINTS", q.str());
+        if (m_move_sent && !m_goal.empty()) {
+            double worst = 0.0;
+            for (size_t i = 0; i < m_move_offsets.size() && i < js.Position().size(); ++i) {
+                const double e = std::abs(js.Position()[i] - m_goal[i]);
+                worst = e > worst ? e : worst;
+            }
+            char text[96];
+            std::snprintf(text, sizeof text, "largest distance of the moved joints to the goal %.5f",
+                          worst);
+            Print("MOVE_ERROR", text);
+        }
     }
 }
