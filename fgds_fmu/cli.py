@@ -17,6 +17,7 @@ pinocchio, python-can, fmpy or dask until a command runs, and the HIL commands' 
 """
 from __future__ import annotations
 
+from .cli_support import check_figure_file, check_output_dir, check_output_file, json_dumps
 from .errors import Terminated, UsageError  # noqa: F401 - re-exported for callers
 
 
@@ -103,76 +104,6 @@ def _per_joint(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"expected one value or three comma-separated values, got {text!r}")
     values = tuple(_positive_float(p) for p in parts)
     return values * 3 if len(values) == 1 else values
-
-
-def check_output_file(path, option: str) -> None:
-    """UsageError unless ``path`` can be written as a file: its folder exists, it is not a
-    folder, and opening it for writing works. Nothing is left behind (a probe file that
-    did not exist is removed again)."""
-    from pathlib import Path
-
-    p = Path(path)
-    if p.is_dir():
-        raise UsageError(f"{option} {path}: is a folder, not a file")
-    if not p.parent.is_dir():
-        raise UsageError(f"{option} {path}: folder {p.parent} does not exist")
-    existed = p.exists()
-    try:
-        with open(p, "ab"):
-            pass
-    except OSError as exc:
-        raise UsageError(f"{option} {path}: cannot be written ({exc.strerror or exc})") from None
-    if not existed:
-        try:
-            p.unlink()
-        except OSError:
-            pass
-
-
-def check_output_dir(path, option: str) -> None:
-    """UsageError unless ``path`` is (or can be made) a folder that files can be written to;
-    the folder is created."""
-    import tempfile
-    from pathlib import Path
-
-    p = Path(path)
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=p):
-            pass
-    except OSError as exc:
-        raise UsageError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
-
-
-_FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp", "pgf")
-
-
-def check_figure_file(path, option: str = "--plot") -> None:
-    """A writable file with a figure format matplotlib writes (by its suffix)."""
-    from pathlib import Path
-
-    suffix = Path(path).suffix.lower().lstrip(".")
-    if suffix not in _FIGURE_FORMATS:
-        raise UsageError(f"{option} {path}: unknown figure format {suffix or '(no suffix)'!r}; "
-                         f"use one of {', '.join(_FIGURE_FORMATS)}")
-    check_output_file(path, option)
-
-
-def json_dumps(obj) -> str:
-    """JSON with non-finite floats as null (strict JSON has no NaN or Infinity)."""
-    import json
-    import math
-
-    def clean(o):
-        if isinstance(o, float):
-            return o if math.isfinite(o) else None
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        return o
-
-    return json.dumps(clean(obj), indent=2, allow_nan=False)
 
 
 @contextmanager

@@ -80,7 +80,7 @@ def test_modelica_plant_matches_the_plant_fmu():
 
     from fmpy import extract, read_model_description
 
-    from fgds_fmu.cosim.master import close_slave, open_slave, set_start_values
+    from fgds_fmu.fmu.instance import close_slave, open_slave, set_start_values
 
     fmu = ROOT / "fmus" / "PSMPlant.fmu"
     md = read_model_description(str(fmu))

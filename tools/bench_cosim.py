@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from fgds_fmu.cosim.engines import ENGINES, EngineError
-from fgds_fmu.cosim.master import CoSimError, CoSimulation
+from fgds_fmu.cosim import CoSimError, CoSimulation
 
 FMUS = Path(__file__).resolve().parents[1] / "fmus"
 STEP = 1e-3

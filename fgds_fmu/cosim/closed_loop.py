@@ -7,12 +7,13 @@ pure-Python :func:`fgds_fmu.sim.simulate`, so both can be compared column by col
 """
 from __future__ import annotations
 
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 from ..model.kinematics import tip_position_fast
+from ..fmu.start_values import joint as _joint
+from ..fmu.start_values import plant_parameters, trajectory_parameters
 from ..model.plant import PlantParams
 from ..resources import fmu_dir
 from ..sim import BASE_FIELDS, DIAGNOSTIC_UNITS, SimResult
@@ -23,61 +24,6 @@ from .master import CoSimError, CoSimulation
 FMU_DIR = fmu_dir()
 CONTROLLER_FMUS = {"fgds": "FGDSController.fmu", "ctm": "CTMController.fmu", "pid": "PIDController.fmu"}
 DIAGNOSTICS = ("K1", "K2", "S1", "S2")  # recorded when the controller FMU has them
-#: PlantParams fields with a scalar FMU parameter of the same name.
-PLANT_SCALARS = ("mass_scale", "counterweight_scale", "friction_scale", "coulomb_scale", "viscous_scale",
-                 "cable_friction_scale", "spring_scale", "hard_stops", "disturbance_amplitude",
-                 "disturbance_frequency_scale", "effort_limits", "gravity", "tool_offset", "substeps")
-
-
-def _joint(name: str):
-    return [f"{name}[{i}]" for i in (1, 2, 3)]
-
-
-def plant_parameters(plant: dict | PlantParams | None, q0, qd0) -> dict:
-    """FMU start values of PSMPlant for PlantParams-like settings and an initial state."""
-    if isinstance(plant, PlantParams):
-        plant = {f.name: getattr(plant, f.name) for f in fields(plant)}
-    plant = dict(plant or {})
-    params = {}
-    for key in list(plant):
-        if key in PLANT_SCALARS:
-            params[key] = plant.pop(key)
-        elif key == "effort_max":
-            params.update(zip(_joint("effort_max"), plant.pop(key)))
-    defaults = PlantParams()
-    # Structured sub-parameters (friction, springs, ...) must be the FMU's defaults here.
-    for key, value in plant.items():
-        if not hasattr(defaults, key) or value != getattr(defaults, key):
-            raise CoSimError(f"plant parameter {key!r} cannot be passed to PSMPlant.fmu by simulate_fmu; "
-                             "set the FMU variables directly with CoSimulation")
-    params.update(zip(_joint("q0"), map(float, q0)))
-    params.update(zip(_joint("qd0"), map(float, qd0)))
-    return params
-
-
-def trajectory_parameters(trajectory: dict | None) -> dict:
-    """FMU start values of Trajectory for SinusoidTrajectory-like settings (kind 1), or
-    PointToPointTrajectory-like ones (``waypoints``, ``dwell``: kind 2)."""
-    trajectory = dict(trajectory or {})
-    if "waypoints" in trajectory:
-        pts = np.asarray(trajectory.pop("waypoints"), dtype=float)
-        params = {"kind": 2, "n_waypoints": len(pts)}
-        for k, p in enumerate(pts):
-            params.update({f"waypoints[{k + 1},{i + 1}]": float(v) for i, v in enumerate(p)})
-        if "dwell" in trajectory:
-            params["dwell"] = float(trajectory.pop("dwell"))
-    else:
-        params = {"kind": 1}
-        for key in ("center", "amplitude", "frequency", "phase"):
-            if key in trajectory:
-                params.update(zip(_joint(key), map(float, np.broadcast_to(trajectory.pop(key), 3))))
-    if "F_e" in trajectory:
-        params.update(zip(_joint("F_e_const"), map(float, trajectory.pop("F_e"))))
-    if trajectory:
-        raise CoSimError(f"unknown trajectory settings {sorted(trajectory)}")
-    return params
-
-
 def controller_fmu_path(controller: str, fmu_dir=FMU_DIR) -> Path:
     """The shipped controller FMU of a law ('fgds', 'ctm', 'pid')."""
     if controller not in CONTROLLER_FMUS:

@@ -51,8 +51,8 @@ class FmuPlant:
     def __init__(self, params, q0, qd0, path: str | Path | None = None) -> None:
         from fmpy import extract, read_model_description
 
-        from ..cosim.closed_loop import plant_parameters
-        from ..cosim.master import CoSimError, check_binary, library_path, open_slave
+        from ..fmu.instance import CoSimError, check_binary, library_path, open_slave
+        from ..fmu.start_values import plant_parameters
 
         path = Path(path) if path is not None else FMU_PATH
         if not path.is_file():
@@ -86,7 +86,7 @@ class FmuPlant:
         self._initialize(0.0, self._start)
 
     def _initialize(self, t: float, values: dict) -> None:
-        from ..cosim.master import set_start_values
+        from ..fmu.instance import set_start_values
 
         slave = self._slave
         slave.setupExperiment(startTime=t)
@@ -123,7 +123,7 @@ class FmuPlant:
         self._initialize(t, values)
 
     def close(self) -> None:
-        from ..cosim.master import close_slave
+        from ..fmu.instance import close_slave
 
         try:
             close_slave(self._slave)

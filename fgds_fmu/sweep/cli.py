@@ -1,7 +1,7 @@
 """The ``fgds sweep`` and ``fgds report`` subcommands, registered by :func:`add_commands` on
 the top-level parser's subparsers. Each command is a few lines over :func:`.execute.sweep`
 and :func:`.report.report`; bad input raises ValueError with a one-line message (a bad
-argument :class:`fgds_fmu.cli.UsageError`, exit 2). Registering imports nothing heavy."""
+argument :class:`fgds_fmu.errors.UsageError`, exit 2). Registering imports nothing heavy."""
 from __future__ import annotations
 
 import argparse
@@ -9,7 +9,8 @@ import math
 import os
 import sys
 
-from ..cli import UsageError, check_output_dir, check_output_file, json_dumps
+from ..cli_support import check_output_dir, check_output_file, json_dumps
+from ..errors import UsageError
 
 
 def _positive_float(text: str) -> float:

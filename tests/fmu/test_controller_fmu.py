@@ -10,7 +10,7 @@ from fmpy import extract, read_model_description
 from fmpy.validation import validate_fmu
 
 from fgds_fmu.control import make_controller
-from fgds_fmu.cosim.master import close_slave, open_slave
+from fgds_fmu.fmu.instance import close_slave, open_slave
 from fgds_fmu.fmu.controller_build import MODEL_NAMES, build_controller_fmu
 from fgds_fmu.model import PSMPlant
 from fgds_fmu.trajectory import SinusoidTrajectory

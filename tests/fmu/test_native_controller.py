@@ -32,8 +32,9 @@ from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions
 
 from fgds_fmu.control import CTMParams, FGDSParams, make_controller
 from fgds_fmu.cosim import CoSimulation
-from fgds_fmu.cosim.closed_loop import as_sim_result, plant_parameters, psm_system, trajectory_parameters
-from fgds_fmu.cosim.master import close_slave, open_slave
+from fgds_fmu.cosim.closed_loop import as_sim_result, psm_system
+from fgds_fmu.fmu.start_values import plant_parameters, trajectory_parameters
+from fgds_fmu.fmu.instance import close_slave, open_slave
 from fgds_fmu.fmu.build import build_native_fmu
 from fgds_fmu.fmu.sampling import SEMANTICS
 from fgds_fmu.model.kinematics import TOOL_OFFSET_DEFAULT

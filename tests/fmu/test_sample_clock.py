@@ -17,7 +17,7 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 
 from fgds_fmu.control import make_controller
-from fgds_fmu.cosim.master import close_slave, open_slave
+from fgds_fmu.fmu.instance import close_slave, open_slave
 from fgds_fmu.fmu.sampling import SAMPLE_RTOL, SEMANTICS, samples_in_step
 
 FMUS = Path(__file__).resolve().parents[2] / "fmus"

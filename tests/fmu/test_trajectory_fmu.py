@@ -7,7 +7,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.validation import validate_fmu
 
-from fgds_fmu.cosim.master import close_slave, open_slave, set_start_values
+from fgds_fmu.fmu.instance import close_slave, open_slave, set_start_values
 from fgds_fmu.fmu.build import build_native_fmu
 from fgds_fmu.trajectory import PointToPointTrajectory, SinusoidTrajectory
 

@@ -86,7 +86,7 @@ def _rewrite_zip_bytes(data, change):
 def test_a_library_that_kills_its_loader_is_caught_by_the_probe(tmp_path):
     """Past the header check, the library is loaded in a child process first: a crash there
     (the truncated library, loaded without the check) is a message, not our death."""
-    from fgds_fmu.cosim.master import _probe, elf_problem
+    from fgds_fmu.fmu.instance import _probe, elf_problem
 
     with zipfile.ZipFile(PLANT) as z:
         data = z.read("binaries/linux64/PSMPlant.so")
