@@ -18,6 +18,8 @@ pinocchio, python-can, fmpy or dask until a command runs, and the HIL commands' 
 from __future__ import annotations
 
 from .cli_support import check_figure_file, check_output_dir, check_output_file, json_dumps
+from .control.registry import NAMES as _LAWS
+from .control.registry import help_text as _law_help
 from .errors import Terminated, UsageError  # noqa: F401 - re-exported for callers
 
 
@@ -256,9 +258,6 @@ def cmd_build_fmus(args) -> int:
     return 0
 
 
-_LAWS = ("fgds", "ctm", "pid")
-
-
 def _cosim_system(args):
     """(CoSimulation, description of its source) from the cosim options."""
     from pathlib import Path
@@ -373,7 +372,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="closed-loop run of one controller (pure Python)",
                        description="Run one controller against the true PSM plant and report the tracking. "
                                    "Interrupted (Ctrl-C, SIGTERM), it reports and writes the part it ran.")
-    s.add_argument("--controller", choices=_LAWS, default="fgds")
+    s.add_argument("--controller", choices=_LAWS, default=_LAWS[0], help=f"{_law_help()} (default {_LAWS[0]})")
     s.add_argument("--duration", type=_positive_float, default=10.0, help="s (default 10)")
     s.add_argument("--period", type=_positive_float, default=1e-3, help="control period, s (default 0.001)")
     s.add_argument("--trajectory", choices=("sine", "p2p"), default="sine")
@@ -399,7 +398,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                                    "period parameter follows --step unless --period is given. Interrupted (Ctrl-C, SIGTERM), it reports "
                                    "and writes the part it ran.")
     c.add_argument("--ssp", help="an SSP 1.0 file (default: the shipped PSM_FGDS.ssp)")
-    c.add_argument("--controller", help="a controller FMU, or fgds/ctm/pid for the shipped one")
+    c.add_argument("--controller", help=f"a controller FMU, or {'/'.join(_LAWS)} for the shipped one")
     c.add_argument("--plant", help="a plant FMU (default: the shipped PSMPlant.fmu; with --controller)")
     c.add_argument("--trajectory", help="a trajectory FMU (default: the shipped Trajectory.fmu; with --controller)")
     c.add_argument("--stop-time", "--duration", dest="stop_time", type=_positive_float, default=10.0,

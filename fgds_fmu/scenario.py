@@ -33,7 +33,7 @@ class Scenario:
     trajectory: object = field(default_factory=SinusoidTrajectory)
 
     def run(self, controller: str) -> SimResult:
-        """One closed-loop run of the named controller ('fgds', 'ctm', 'pid')."""
+        """One closed-loop run of the named controller (a name of fgds_fmu.control.registry)."""
         ctl = make_controller(controller, period=self.period)
         return simulate(ctl, PSMPlant(self.plant), self.trajectory, self.duration, self.period)
 

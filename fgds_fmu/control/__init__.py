@@ -1,32 +1,49 @@
-"""Joint-torque controllers sharing one interface (:class:`.base.Controller`)."""
-from .base import Controller
-from .computed_torque import ComputedTorqueController, CTMParams
-from .dynamic_surface import FGDSController, FGDSParams, TheoremBoundError, check_theorem1
-from .fuzzy import FuzzyGain
-from .pid import PIDController, PIDParams
+"""Joint-torque controllers sharing one interface (:class:`.base.Controller`).
 
-CONTROLLERS = {"fgds": FGDSController, "ctm": ComputedTorqueController, "pid": PIDController}
+The laws are listed once, in :mod:`.registry`. The classes below are imported on first use
+(PEP 562), so importing the registry (``fgds --help``) does not import numpy or pinocchio."""
+from __future__ import annotations
+
+import importlib
+
+from .registry import NAMES, REGISTRY, law
+
+#: name → module of this package that defines it
+_LAZY = {
+    "Controller": "base", "ComputedTorqueController": "computed_torque", "CTMParams": "computed_torque",
+    "FGDSController": "dynamic_surface", "FGDSParams": "dynamic_surface", "TheoremBoundError": "dynamic_surface",
+    "check_theorem1": "dynamic_surface", "FuzzyGain": "fuzzy", "PIDController": "pid", "PIDParams": "pid",
+}
 
 
-def make_controller(name: str, model=None, params=None, period: float | None = None) -> Controller:
-    """A controller by CLI name ('fgds', 'ctm', 'pid') on the nominal ``model``.
+def __getattr__(name: str):
+    if name == "CONTROLLERS":  # law name → controller class, from the registry
+        value = {n: REGISTRY[n].controller_class() for n in NAMES}
+    elif name in _LAZY:
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
 
-    ``period`` (s) overrides the control period of the default parameters."""
+
+def make_controller(name: str, model=None, params=None, period: float | None = None):
+    """A controller by its registry name (:data:`.registry.NAMES`) on the nominal ``model``,
+    with ``params`` or the law's default parameters.
+
+    ``period`` (s) overrides the control period of the parameters."""
     from dataclasses import replace
 
     from ..model import nominal_model
 
-    try:
-        cls = CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; choose one of {', '.join(CONTROLLERS)}") from None
+    entry = law(name)
     if params is None:
-        params = {"fgds": FGDSParams, "ctm": CTMParams, "pid": PIDParams}[name]()
+        params = entry.params_class()()
     if period is not None:
         params = replace(params, period=period)
-    return cls(model if model is not None else nominal_model(), params)
+    return entry.controller_class()(model if model is not None else nominal_model(), params)
 
 
 __all__ = ["CONTROLLERS", "Controller", "ComputedTorqueController", "CTMParams", "FGDSController",
-           "FGDSParams", "FuzzyGain", "PIDController", "PIDParams", "TheoremBoundError", "check_theorem1",
-           "make_controller"]
+           "FGDSParams", "FuzzyGain", "NAMES", "PIDController", "PIDParams", "REGISTRY", "TheoremBoundError",
+           "check_theorem1", "law", "make_controller"]

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.kinematics import tip_position_fast
+from ..control.registry import REGISTRY
 from ..fmu.start_values import joint as _joint
 from ..fmu.start_values import plant_parameters, trajectory_parameters
 from ..model.plant import PlantParams
@@ -22,10 +23,12 @@ from .master import CoSimError, CoSimulation
 #: The shipped FMUs and SSPs: fmus/ of a checkout, or the installed package's copy
 #: (:func:`fgds_fmu.resources.fmu_dir`).
 FMU_DIR = fmu_dir()
-CONTROLLER_FMUS = {"fgds": "FGDSController.fmu", "ctm": "CTMController.fmu", "pid": "PIDController.fmu"}
-DIAGNOSTICS = ("K1", "K2", "S1", "S2")  # recorded when the controller FMU has them
+#: law → its pythonfmu controller FMU (file name), from the registry
+CONTROLLER_FMUS = {law.name: law.fmu_file for law in REGISTRY.values()}
+#: Diagnostic outputs of any law, recorded when the controller FMU has them.
+DIAGNOSTICS = tuple(dict.fromkeys(d for law in REGISTRY.values() for d in law.diagnostics))
 def controller_fmu_path(controller: str, fmu_dir=FMU_DIR) -> Path:
-    """The shipped controller FMU of a law ('fgds', 'ctm', 'pid')."""
+    """The shipped (pythonfmu) controller FMU of a law of the registry."""
     if controller not in CONTROLLER_FMUS:
         raise CoSimError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLER_FMUS)}")
     return Path(fmu_dir) / CONTROLLER_FMUS[controller]

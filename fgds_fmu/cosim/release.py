@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..control.registry import NATIVE_MODELS, REGISTRY
 from ..fmu.build import build_native_fmu
 from ..fmu.controller_build import MODEL_NAMES, build_controller_fmu
 from ..resources import checkout_dir
@@ -19,9 +20,9 @@ from .ssp import SspComponent, write_ssp
 #: SSP file → controller law
 SYSTEMS = {"PSM_FGDS.ssp": "fgds", "PSM_CTM.ssp": "ctm", "PSM_FGDS_native.ssp": "fgds"}
 #: SSP file → its controller FMU, where it is not the law's pythonfmu FMU (CONTROLLER_FMUS)
-CONTROLLER_FMU_OF = {"PSM_FGDS_native.ssp": "FGDSControllerNative.fmu"}
+CONTROLLER_FMU_OF = {"PSM_FGDS_native.ssp": REGISTRY["fgds"].native_fmu_file}
 #: The C controller FMUs: the variables of the pythonfmu ones, no Python at run time.
-NATIVE_CONTROLLERS = ("FGDSControllerNative", "CTMControllerNative")
+NATIVE_CONTROLLERS = NATIVE_MODELS  # from the registry
 STEP = 1e-3  # s
 STOP_TIME = 10.0  # s
 

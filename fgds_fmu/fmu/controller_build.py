@@ -1,4 +1,4 @@
-"""Build the pythonfmu controller FMUs (FGDSController.fmu, CTMController.fmu, PIDController.fmu).
+"""Build the pythonfmu controller FMUs, one per law of fgds_fmu.control.registry (FGDSController.fmu, ...).
 
 Each FMU gets its own script module (``fgds_controller_fmu``, ...) holding a one-line
 subclass of :class:`.controller_slave.ControllerSlave`, so several controller FMUs load in
@@ -27,6 +27,7 @@ from pathlib import Path
 # and a later first import of pythonfmu would pick that copy up.
 from pythonfmu.builder import FmuBuilder
 
+from ..control.registry import REGISTRY
 from .build import write_deterministic_zip
 from .metadata import icon_png
 
@@ -34,7 +35,8 @@ PACKAGE = Path(__file__).resolve().parents[1]  # .../fgds_fmu
 #: What the controller FMU needs from the package (files or folders, relative to it).
 BUNDLED = ("__init__.py", "control", "model", "fmu/__init__.py", "fmu/controller_slave.py", "fmu/sampling.py",
             "fmu/units.py")
-MODEL_NAMES = {"fgds": "FGDSController", "ctm": "CTMController", "pid": "PIDController"}
+#: law → model identifier of its pythonfmu FMU, from the registry
+MODEL_NAMES = {law.name: law.fmu_model for law in REGISTRY.values()}
 
 
 def _stage_package(dest: Path) -> Path:
@@ -70,7 +72,7 @@ def _documentation(model_description: bytes, law: str) -> bytes:
 
 
 def build_controller_fmu(law: str, out_dir) -> Path:
-    """Build the controller FMU of ``law`` ('fgds', 'ctm', 'pid') into ``out_dir``."""
+    """Build the controller FMU of ``law`` (a name of the registry) into ``out_dir``."""
     try:
         model = MODEL_NAMES[law]
     except KeyError:

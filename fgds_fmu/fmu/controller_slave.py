@@ -35,12 +35,14 @@ from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Re
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.default_experiment import DefaultExperiment
 
-from ..control import CONTROLLERS, CTMParams, FGDSParams, PIDParams, make_controller
+from ..control import make_controller
+from ..control.registry import REGISTRY
 from ..model.kinematics import TOOL_OFFSET_DEFAULT
 from .sampling import SEMANTICS, samples_in_step
 from .units import add_unit_definitions
 
-PARAMS = {"fgds": FGDSParams, "ctm": CTMParams, "pid": PIDParams}
+#: law → its parameter dataclass, from the registry
+PARAMS = {law.name: law.params_class() for law in REGISTRY.values()}
 
 JOINT = ("rad", "rad", "m")
 JOINT_RATE = ("rad/s", "rad/s", "m/s")
@@ -63,7 +65,8 @@ OUTPUTS = {
     "S1": (JOINT, "first surface S1 = q - q_ref, eq. (8)"),
     "S2": (JOINT_RATE, "second surface S2 = qd - x2f, eq. (12)"),
 }
-OUTPUTS_OF = {"fgds": ("tau", "K1", "K2", "S1", "S2"), "ctm": ("tau",), "pid": ("tau",)}
+#: law → its outputs: the effort, then the registry's diagnostics of the law
+OUTPUTS_OF = {law.name: ("tau", *law.diagnostics) for law in REGISTRY.values()}
 #: Units of the controller parameters (per element when a tuple).
 PARAM_UNITS = {
     "period": "s", "tau2": "s", "epsilon": "", "sigma": "", "tool_offset": "m",
@@ -79,12 +82,7 @@ ERRORS = (
     "period <= 0, non-finite values) are refused at fmi2ExitInitializationMode (fmi2Fatal: pythonfmu "
     "0.7 has no other status for it); a failing step (bad input, a non-finite effort) answers "
     "fmi2Discard, and every later step is refused until fmi2Reset or fmi2SetFMUstate.")
-DESCRIPTIONS = {
-    "fgds": "Fuzzy Gain Dynamic Surface torque controller of the da Vinci PSM joints 1-3 "
-            "(eqs. 8-22, Table I). " + SEMANTICS + ERRORS,
-    "ctm": "Computed-torque controller of the da Vinci PSM joints 1-3 (the paper's Case I). " + SEMANTICS + ERRORS,
-    "pid": "dVRK default PSM joint PID (sawControllersPID-PSM.json) for joints 1-3. " + SEMANTICS + ERRORS,
-}
+DESCRIPTIONS = {law.name: f"{law.fmu_summary} {SEMANTICS}{ERRORS}" for law in REGISTRY.values()}
 
 
 def _param_unit(law: str, name: str, index: int | None) -> str:
@@ -155,14 +153,14 @@ _Py_IncRef = ctypes.PYFUNCTYPE(None, ctypes.py_object)(("Py_IncRef", ctypes.pyth
 
 
 class ControllerSlave(Fmi2Slave):
-    """pythonfmu slave for one control law; subclasses set ``law`` ('fgds', 'ctm', 'pid')."""
+    """pythonfmu slave for one control law; subclasses set ``law`` (a name of the registry)."""
 
     law: str = ""
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        if self.law not in CONTROLLERS:
-            raise TypeError(f"{type(self).__name__}.law must be one of {sorted(CONTROLLERS)}")
+        if self.law not in REGISTRY:
+            raise TypeError(f"{type(self).__name__}.law must be one of {sorted(REGISTRY)}")
         self.description = DESCRIPTIONS[self.law]
         defaults = PARAMS[self.law]()
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=defaults.period)

@@ -19,9 +19,8 @@ import json
 import sys
 import threading
 
+from ..control.registry import NAMES as _CONTROLLERS
 from ..errors import UsageError
-
-_CONTROLLERS = ("fgds", "ctm", "pid")
 
 
 def _int_in(low: int, high: int, what: str, name: str = "a number"):

@@ -9,6 +9,7 @@ import math
 import os
 import sys
 
+from ..control.registry import NAMES
 from ..cli_support import check_output_dir, check_output_file, json_dumps
 from ..errors import UsageError
 
@@ -123,7 +124,8 @@ def add_commands(subparsers) -> None:
     g.add_argument("--box-file", metavar="TOML", help="the box as TOML: NAME = [MIN, MAX] or NAME = VALUE")
     s.add_argument("--samples", type=_int_at_least(1), default=64, help="number of samples (default 64)")
     s.add_argument("--seed", type=_int_at_least(0), default=0, help="sampling seed (default 0)")
-    s.add_argument("--controllers", default="fgds,ctm,pid", help="comma-separated (default fgds,ctm,pid)")
+    s.add_argument("--controllers", default=",".join(NAMES),
+                   help=f"comma-separated, of {', '.join(NAMES)} (default {','.join(NAMES)})")
     s.add_argument("--backend", choices=("python", "fmu"), default="python",
                    help="pure-Python loop or FMU co-simulation (default python)")
     s.add_argument("--duration", type=_positive_float, default=10.0, help="s per run (default 10)")

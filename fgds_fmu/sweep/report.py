@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..control.registry import NAMES
 from .box import FACTOR_BY_NAME, FACTORS
 from .results import EXPERIMENT_FIELDS, duplicates, read_rows, unique_rows
 
@@ -50,8 +51,8 @@ def _stats(values: np.ndarray, worst: str) -> dict | None:
 
 
 def _controller_order(name: str):
-    """FGDS, CTM, PID first (the paper's order), then any other name alphabetically."""
-    known = ("fgds", "ctm", "pid")
+    """The registry's laws first, in its order (the paper's), then any other name alphabetically."""
+    known = NAMES
     return (known.index(name) if name in known else len(known), name)
 
 
