@@ -10,8 +10,12 @@ from pathlib import Path
 
 import pytest
 
-from fgds_fmu.fmu.build import NATIVE_DIR, derived_constants, derived_header, read_model_config
+from fgds_fmu.fmu.build import (DERIVED_HEADER, NATIVE_DIR, check_derived_header, derived_constants, derived_header,
+                                read_model_config)
 from fgds_fmu.fmu.sampling import SAMPLE_RTOL, SEMANTICS
+from fgds_fmu.control import CTMParams, FGDSParams
+from fgds_fmu.control.dynamic_surface import K1_BOUND
+from fgds_fmu.model.kinematics import DH_ROWS, EFFORT_MAX, Q_MIN, TOOL_OFFSET_DEFAULT
 from fgds_fmu.scenario import Scenario
 
 FMUS = Path(__file__).resolve().parents[2] / "fmus"
@@ -21,6 +25,37 @@ def test_derived_constants_are_the_python_values():
     c = derived_constants()
     assert [c[f"SCENARIO_Q0_{i}"] for i in (1, 2, 3)] == Scenario().trajectory.sample(0.0)[0].tolist()
     assert c["SAMPLE_RTOL"] == SAMPLE_RTOL
+    assert [c[f"PSM_EFFORT_MAX_{i}"] for i in (1, 2, 3)] == EFFORT_MAX.tolist()
+    assert [c[f"PSM_Q_MIN_{i}"] for i in (1, 2, 3)] == Q_MIN.tolist()
+    assert c["PSM_INSERTION_OFFSET"] == DH_ROWS[2][2] and c["PSM_TOOL_OFFSET"] == TOOL_OFFSET_DEFAULT
+    assert c["FGDS_K1_BOUND"] == K1_BOUND and c["FGDS_TAU2"] == FGDSParams().tau2
+    assert [c[f"CTM_KP_{i}"] for i in (1, 2, 3)] == list(CTMParams().kp)
+
+
+def test_the_committed_derived_h_is_what_the_python_sources_give():
+    """Stale after a change of a Python constant: run `python tools/gen_c_constants.py`."""
+    assert DERIVED_HEADER.read_bytes() == derived_header(derived_constants())
+    check_derived_header()
+
+
+def test_the_build_refuses_a_stale_derived_h(monkeypatch, tmp_path):
+    import fgds_fmu.fmu.build as build
+
+    stale = tmp_path / "derived.h"
+    stale.write_bytes(DERIVED_HEADER.read_bytes().replace(b"(0.4162)", b"(0.4)"))
+    monkeypatch.setattr(build, "DERIVED_HEADER", stale)
+    with pytest.raises(ValueError, match="stale or missing: run 'python tools/gen_c_constants.py'"):
+        build.build_native_fmu("CTMControllerNative", tmp_path / "out")
+
+
+def test_native_sources_hold_no_copy_of_the_python_constants():
+    """The limits and defaults that derived.h names are not written out again in C."""
+    for path in sorted(NATIVE_DIR.glob("*/*.[ch]")):
+        if path == DERIVED_HEADER:
+            continue
+        text = path.read_text()
+        for copy in ("-0.4318)", "{-1.588, -0.925025", "= 2.0;", "= 1.25;", "3.316101,", "9.877926,"):
+            assert copy not in text, f"{path.relative_to(NATIVE_DIR)} holds {copy!r}"
 
 
 def test_c_reads_the_same_doubles_from_derived_h(tmp_path):
@@ -39,7 +74,7 @@ def test_c_reads_the_same_doubles_from_derived_h(tmp_path):
 
 
 def test_every_native_fmu_ships_the_derived_header_it_was_built_with():
-    expected = derived_header(derived_constants())
+    expected = DERIVED_HEADER.read_bytes()
     for name in ("PSMPlant", "Trajectory", "FGDSControllerNative", "CTMControllerNative"):
         with zipfile.ZipFile(FMUS / f"{name}.fmu") as z:
             assert z.read("sources/derived.h") == expected, name

@@ -2,10 +2,11 @@
  * paper's Case I) in C, with the variables of the pythonfmu CTMController.fmu
  * (fgds_fmu/fmu/controller_slave.py) row for row, so an SSP can swap one for the other.
  * Read by the shared layer (src/fmu_model.h) and by fgds_fmu/fmu/build.py: one
- * MODEL_VARIABLES row per line, literal numbers only. */
+ * MODEL_VARIABLES row per line, literal numbers or constants of the generated derived.h. */
 #ifndef CTMCONTROLLERNATIVE_CONFIG_H
 #define CTMCONTROLLERNATIVE_CONFIG_H
 
+#include "derived.h"
 #include "fmi2TypesPlatform.h"
 #include "psm_rigid_body.h"
 
@@ -39,7 +40,7 @@ typedef struct {
 
 /* X(type, field, name, causality, variability, unit, start, min, max, description).
  * Value reference = row index, in the order of controller_slave.py (inputs, outputs,
- * CTMParams fields, tool_offset); start values are the CTMParams defaults (Section IV.A).
+ * CTMParams fields, tool_offset); start values are the CTMParams defaults (Section IV.A), named in derived.h (CTM_*).
  * The table's bounds are inclusive; the strict ones are checked in model_validate. */
 #define MODEL_VARIABLES(X) \
     X(Real, q_ref[0], "q_ref[1]", input, continuous, "rad", 0.0, NOMIN, NOMAX, "reference position at t, yaw") \
@@ -63,13 +64,13 @@ typedef struct {
     X(Real, tau[0], "tau[1]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, yaw") \
     X(Real, tau[1], "tau[2]", output, discrete, "N.m", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, pitch") \
     X(Real, tau[2], "tau[3]", output, discrete, "N", 0.0, NOMIN, NOMAX, "joint effort of the last sample, held until the next one, computed torque, insertion") \
-    X(Real, kp[0], "kp[1]", parameter, fixed, "1/s2", 10.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, yaw") \
-    X(Real, kp[1], "kp[2]", parameter, fixed, "1/s2", 8.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, pitch") \
-    X(Real, kp[2], "kp[3]", parameter, fixed, "1/s2", 50.0, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, insertion") \
-    X(Real, kd[0], "kd[1]", parameter, fixed, "1/s", 5.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, yaw") \
-    X(Real, kd[1], "kd[2]", parameter, fixed, "1/s", 5.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, pitch") \
-    X(Real, kd[2], "kd[3]", parameter, fixed, "1/s", 25.0, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, insertion") \
-    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
-    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", 0.4162, NOMIN, NOMAX, "tool-tip distance along the shaft from the adaptor (F_e acts there)")
+    X(Real, kp[0], "kp[1]", parameter, fixed, "1/s2", CTM_KP_1, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, yaw") \
+    X(Real, kp[1], "kp[2]", parameter, fixed, "1/s2", CTM_KP_2, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, pitch") \
+    X(Real, kp[2], "kp[3]", parameter, fixed, "1/s2", CTM_KP_3, 0.0, NOMAX, "position gain Kp (> 0), Section IV.A, insertion") \
+    X(Real, kd[0], "kd[1]", parameter, fixed, "1/s", CTM_KD_1, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, yaw") \
+    X(Real, kd[1], "kd[2]", parameter, fixed, "1/s", CTM_KD_2, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, pitch") \
+    X(Real, kd[2], "kd[3]", parameter, fixed, "1/s", CTM_KD_3, 0.0, NOMAX, "velocity gain Kd (> 0), Section IV.A, insertion") \
+    X(Real, period, "period", parameter, fixed, "s", CTM_PERIOD, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
+    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", PSM_TOOL_OFFSET, NOMIN, NOMAX, "tool-tip distance along the shaft from the adaptor (F_e acts there)")
 
 #endif

@@ -2,10 +2,11 @@
  * variables of the pythonfmu FGDSController.fmu (fgds_fmu/fmu/controller_slave.py) row for
  * row (names, value references, units, start values), so an SSP can swap one for the
  * other. Read by the shared layer (src/fmu_model.h) and by fgds_fmu/fmu/build.py: one
- * MODEL_VARIABLES row per line, literal numbers only. */
+ * MODEL_VARIABLES row per line, literal numbers or constants of the generated derived.h. */
 #ifndef FGDSCONTROLLERNATIVE_CONFIG_H
 #define FGDSCONTROLLERNATIVE_CONFIG_H
 
+#include "derived.h"
 #include "fmi2TypesPlatform.h"
 #include "fuzzy_gain.h"
 #include "psm_rigid_body.h"
@@ -54,7 +55,7 @@ typedef struct {
 
 /* X(type, field, name, causality, variability, unit, start, min, max, description).
  * Value reference = row index, in the order of controller_slave.py (inputs, outputs,
- * FGDSParams fields, tool_offset); start values are the FGDSParams defaults. The table's
+ * FGDSParams fields, tool_offset); start values are the FGDSParams defaults, named in derived.h (FGDS_*). The table's
  * bounds are inclusive; the strict ones and Theorem 1 are checked in model_validate. */
 #define MODEL_VARIABLES(X) \
     X(Real, q_ref[0], "q_ref[1]", input, continuous, "rad", 0.0, NOMIN, NOMAX, "reference position at t, yaw") \
@@ -90,22 +91,22 @@ typedef struct {
     X(Real, s2[0], "S2[1]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), yaw") \
     X(Real, s2[1], "S2[2]", output, discrete, "rad/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), pitch") \
     X(Real, s2[2], "S2[3]", output, discrete, "m/s", 0.0, NOMIN, NOMAX, "second surface S2 = qd - x2f of the last sample, eq. (12), insertion") \
-    X(Real, period, "period", parameter, fixed, "s", 0.001, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
-    X(Real, tau2, "tau2", parameter, fixed, "s", 0.005, 0.0, NOMAX, "time constant of the filter (11); Theorem 1 needs tau2 < 0.8 s") \
-    X(Real, epsilon, "epsilon", parameter, fixed, "", 1.0, 0.0, NOMAX, "K2 = epsilon*K1; Theorem 1 needs epsilon*min(k1_min) > 1.25") \
-    X(Real, k1_min[0], "k1_min[1]", parameter, fixed, "1/s", 4.0, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), yaw") \
-    X(Real, k1_min[1], "k1_min[2]", parameter, fixed, "1/s", 4.0, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), pitch") \
-    X(Real, k1_min[2], "k1_min[3]", parameter, fixed, "1/s", 4.0, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), insertion") \
-    X(Real, k1_max[0], "k1_max[1]", parameter, fixed, "1/s", 40.0, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), yaw") \
-    X(Real, k1_max[1], "k1_max[2]", parameter, fixed, "1/s", 40.0, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), pitch") \
-    X(Real, k1_max[2], "k1_max[3]", parameter, fixed, "1/s", 40.0, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), insertion") \
-    X(Real, s1_scale[0], "s1_scale[1]", parameter, fixed, "rad", 0.004, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), yaw") \
-    X(Real, s1_scale[1], "s1_scale[2]", parameter, fixed, "rad", 0.004, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), pitch") \
-    X(Real, s1_scale[2], "s1_scale[3]", parameter, fixed, "m", 0.002, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), insertion") \
-    X(Real, ds1_scale[0], "ds1_scale[1]", parameter, fixed, "rad/s", 0.04, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), yaw") \
-    X(Real, ds1_scale[1], "ds1_scale[2]", parameter, fixed, "rad/s", 0.04, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), pitch") \
-    X(Real, ds1_scale[2], "ds1_scale[3]", parameter, fixed, "m/s", 0.02, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), insertion") \
-    X(Real, sigma, "sigma", parameter, fixed, "", 0.21233045007200477, 0.1, 2.0, "width of the input Gaussians of the fuzzy gain (normalised; default: neighbours cross at 1/2)") \
-    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", 0.4162, NOMIN, NOMAX, "tool-tip distance along the shaft from the adaptor (F_e acts there)")
+    X(Real, period, "period", parameter, fixed, "s", FGDS_PERIOD, 0.0, NOMAX, "control period T (> 0): the internal sample clock, any communication step is accepted") \
+    X(Real, tau2, "tau2", parameter, fixed, "s", FGDS_TAU2, 0.0, NOMAX, "time constant of the filter (11); Theorem 1 needs tau2 < 0.8 s") \
+    X(Real, epsilon, "epsilon", parameter, fixed, "", FGDS_EPSILON, 0.0, NOMAX, "K2 = epsilon*K1; Theorem 1 needs epsilon*min(k1_min) > 1.25") \
+    X(Real, k1_min[0], "k1_min[1]", parameter, fixed, "1/s", FGDS_K1_MIN_1, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), yaw") \
+    X(Real, k1_min[1], "k1_min[2]", parameter, fixed, "1/s", FGDS_K1_MIN_2, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), pitch") \
+    X(Real, k1_min[2], "k1_min[3]", parameter, fixed, "1/s", FGDS_K1_MIN_3, 0.0, NOMAX, "lower end of the fuzzy gain K1 (Theorem 1: > 2), insertion") \
+    X(Real, k1_max[0], "k1_max[1]", parameter, fixed, "1/s", FGDS_K1_MAX_1, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), yaw") \
+    X(Real, k1_max[1], "k1_max[2]", parameter, fixed, "1/s", FGDS_K1_MAX_2, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), pitch") \
+    X(Real, k1_max[2], "k1_max[3]", parameter, fixed, "1/s", FGDS_K1_MAX_3, 0.0, NOMAX, "upper end of the fuzzy gain K1 (> k1_min; max(K1, K2)*period <= 0.2), insertion") \
+    X(Real, s1_scale[0], "s1_scale[1]", parameter, fixed, "rad", FGDS_S1_SCALE_1, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), yaw") \
+    X(Real, s1_scale[1], "s1_scale[2]", parameter, fixed, "rad", FGDS_S1_SCALE_2, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), pitch") \
+    X(Real, s1_scale[2], "s1_scale[3]", parameter, fixed, "m", FGDS_S1_SCALE_3, 0.0, NOMAX, "S1 that counts as Big for the fuzzy gain (> 0), insertion") \
+    X(Real, ds1_scale[0], "ds1_scale[1]", parameter, fixed, "rad/s", FGDS_DS1_SCALE_1, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), yaw") \
+    X(Real, ds1_scale[1], "ds1_scale[2]", parameter, fixed, "rad/s", FGDS_DS1_SCALE_2, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), pitch") \
+    X(Real, ds1_scale[2], "ds1_scale[3]", parameter, fixed, "m/s", FGDS_DS1_SCALE_3, 0.0, NOMAX, "dS1 that counts as Big for the fuzzy gain (> 0), insertion") \
+    X(Real, sigma, "sigma", parameter, fixed, "", FGDS_SIGMA, 0.1, 2.0, "width of the input Gaussians of the fuzzy gain (normalised; default: neighbours cross at 1/2)") \
+    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", PSM_TOOL_OFFSET, NOMIN, NOMAX, "tool-tip distance along the shaft from the adaptor (F_e acts there)")
 
 #endif

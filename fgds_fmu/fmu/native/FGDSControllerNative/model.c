@@ -16,16 +16,17 @@
 #include <math.h>
 #include <string.h>
 
+#include "derived.h"
 #include "fmu_model.h"
 #include "psm_controller.h"
 
 /* Theorem 1 (eq. 22): K1 >= 2 + K1*, K2 >= 5/4 + K2*, 1/tau2 >= 5/4 + lambda2, all margins
  * > 0; and the sampled surface dynamics S <- (1 - K T) S need K T well below 1
  * (dynamic_surface.py K1_BOUND, K2_BOUND, INV_TAU2_BOUND, MAX_GAIN_TIMES_PERIOD). */
-static const double K1_BOUND = 2.0;
-static const double K2_BOUND = 1.25;
-static const double INV_TAU2_BOUND = 1.25; /* 1/s */
-static const double MAX_GAIN_TIMES_PERIOD = 0.2;
+static const double K1_BOUND = FGDS_K1_BOUND;
+static const double K2_BOUND = FGDS_K2_BOUND;
+static const double INV_TAU2_BOUND = FGDS_INV_TAU2_BOUND; /* 1/s */
+static const double MAX_GAIN_TIMES_PERIOD = FGDS_MAX_GAIN_TIMES_PERIOD;
 
 static double min3(const double x[3]) { return fmin(fmin(x[0], x[1]), x[2]); }
 

@@ -74,7 +74,7 @@ typedef struct {
 
 /* X(type, field, name, causality, variability, unit, start, min, max, description).
  * Value reference = row index. Start values are the Python defaults: parameters.py,
- * PlantParams (plant.py) and kinematics.py (EFFORT_MAX, TOOL_OFFSET_DEFAULT); q0 is the
+ * PlantParams (plant.py) and kinematics.py (EFFORT_MAX, TOOL_OFFSET_DEFAULT: derived.h's PSM_*); q0 is the
  * default scenario's start (scenario.py: the reference at t = 0), derived.h's SCENARIO_Q0_*,
  * so a tool that ignores an SSP's parameter bindings still runs it. NOMIN/NOMAX: unbounded. Strict
  * bounds (> 0) are checked in model_validate. Output starts are unused (initial=calculated). */
@@ -118,11 +118,11 @@ typedef struct {
     X(Real, disturbance_amplitude, "disturbance_amplitude", parameter, fixed, "", 0.0, 0.0, NOMAX, "factor on disturbance.amplitude (0 = no disturbance)") \
     X(Real, disturbance_frequency_scale, "disturbance_frequency_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on disturbance.frequency") \
     X(Boolean, effort_limits, "effort_limits", parameter, fixed, "", 1, NOMIN, NOMAX, "saturate tau to +-effort_max") \
-    X(Real, effort_max[0], "effort_max[1]", parameter, fixed, "N.m", 3.316101, 0.0, NOMAX, "actuator effort limit ftmax, yaw (PSM.json, > 0)") \
-    X(Real, effort_max[1], "effort_max[2]", parameter, fixed, "N.m", 3.316101, 0.0, NOMAX, "actuator effort limit ftmax, pitch (PSM.json, > 0)") \
-    X(Real, effort_max[2], "effort_max[3]", parameter, fixed, "N", 9.877926, 0.0, NOMAX, "actuator effort limit ftmax, insertion (PSM.json, > 0)") \
+    X(Real, effort_max[0], "effort_max[1]", parameter, fixed, "N.m", PSM_EFFORT_MAX_1, 0.0, NOMAX, "actuator effort limit ftmax, yaw (PSM.json, > 0)") \
+    X(Real, effort_max[1], "effort_max[2]", parameter, fixed, "N.m", PSM_EFFORT_MAX_2, 0.0, NOMAX, "actuator effort limit ftmax, pitch (PSM.json, > 0)") \
+    X(Real, effort_max[2], "effort_max[3]", parameter, fixed, "N", PSM_EFFORT_MAX_3, 0.0, NOMAX, "actuator effort limit ftmax, insertion (PSM.json, > 0)") \
     X(Real, gravity, "gravity", parameter, fixed, "m/s2", 9.81, 0.0, NOMAX, "gravitational acceleration along -z of the RCM frame") \
-    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", 0.4162, NOMIN, NOMAX, "tool tip along z3 from the frame-3 origin (LND 400006 shaft)") \
+    X(Real, tool_offset, "tool_offset", parameter, fixed, "m", PSM_TOOL_OFFSET, NOMIN, NOMAX, "tool tip along z3 from the frame-3 origin (LND 400006 shaft)") \
     X(Integer, substeps, "substeps", parameter, fixed, "", 2, 1, 1000, "RK4 sub-steps per communication step (2 at 1 ms agree with 16 to 1e-12)") \
     X(Real, friction.coulomb[0], "friction.coulomb[1]", parameter, fixed, "N.m", 0.050003, 0.0, NOMAX, "Coulomb friction, yaw (WPI 2019)") \
     X(Real, friction.coulomb[1], "friction.coulomb[2]", parameter, fixed, "N.m", 0.06682, 0.0, NOMAX, "Coulomb friction, pitch (WPI 2019)") \

@@ -8,12 +8,13 @@
 #include <math.h>
 #include <string.h>
 
+#include "derived.h"
 #include "fmu_model.h"
 #include "psm_kinematics.h"
 
-/* Soft joint limits (rad, rad, m): Q_MIN/Q_MAX of fgds_fmu/model/kinematics.py (PSM.json). */
-static const double Q_MIN[3] = {-1.588, -0.925025, 0.0};
-static const double Q_MAX[3] = {1.588, 0.925025, 0.240};
+/* Soft joint limits (rad, rad, m): Q_MIN/Q_MAX of fgds_fmu/model/kinematics.py (PSM.json), via derived.h. */
+static const double Q_MIN[3] = {PSM_Q_MIN_1, PSM_Q_MIN_2, PSM_Q_MIN_3};
+static const double Q_MAX[3] = {PSM_Q_MAX_1, PSM_Q_MAX_2, PSM_Q_MAX_3};
 static const double PI = 3.14159265358979323846;
 
 /* ---- Individual terms ---------------------------------------------------------------- */

@@ -1,7 +1,7 @@
 /* Trajectory: the reference trajectories of fgds_fmu/trajectory.py as an FMI 2.0
  * co-simulation FMU (no inputs; outputs are a function of time only, so they have no
  * direct feedthrough). Read by the shared layer (src/fmu_model.h) and by
- * fgds_fmu/fmu/build.py: one MODEL_VARIABLES row per line, literal numbers only. */
+ * fgds_fmu/fmu/build.py: one MODEL_VARIABLES row per line, literal numbers only (its C includes derived.h). */
 #ifndef TRAJECTORY_CONFIG_H
 #define TRAJECTORY_CONFIG_H
 

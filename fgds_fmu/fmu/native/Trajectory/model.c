@@ -4,14 +4,15 @@
 #include <math.h>
 #include <stddef.h>
 
+#include "derived.h"
 #include "fmu_model.h"
 
 /* dVRK limits, fgds_fmu/model/kinematics.py: soft joint limits (PSM.json) and the
  * trajectory limits 90 deg/s, 90 deg/s^2; 0.2 m/s, 0.2 m/s^2 (mtsIntuitiveResearchKitPSM.cpp). */
-static const double Q_MIN[3] = {-1.588, -0.925025, 0.0};
-static const double Q_MAX[3] = {1.588, 0.925025, 0.240};
-static const double V_MAX[3] = {1.5707963267948966, 1.5707963267948966, 0.2};
-static const double A_MAX[3] = {1.5707963267948966, 1.5707963267948966, 0.2};
+static const double Q_MIN[3] = {PSM_Q_MIN_1, PSM_Q_MIN_2, PSM_Q_MIN_3};
+static const double Q_MAX[3] = {PSM_Q_MAX_1, PSM_Q_MAX_2, PSM_Q_MAX_3};
+static const double V_MAX[3] = {PSM_V_MAX_1, PSM_V_MAX_2, PSM_V_MAX_3};
+static const double A_MAX[3] = {PSM_A_MAX_1, PSM_A_MAX_2, PSM_A_MAX_3};
 static const double PI = 3.14159265358979323846;
 /* Peaks of the normalised quintic 10s^3 - 15s^4 + 6s^5: velocity 15/8, acceleration 10/sqrt(3). */
 #define QUINTIC_PEAK_VELOCITY (15.0 / 8.0)

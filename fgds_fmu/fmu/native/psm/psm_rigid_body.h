@@ -14,9 +14,10 @@
 #ifndef PSM_RIGID_BODY_H
 #define PSM_RIGID_BODY_H
 
-/* The frame-3 origin sits at (q3 - 0.4318) m along the insertion axis: the d offset of
- * the insertion row of DH_ROWS, fgds_fmu/model/kinematics.py (PSM.json). */
-#define PSM_INSERTION_OFFSET (-0.4318)
+/* The frame-3 origin sits at (q3 + PSM_INSERTION_OFFSET) m along the insertion axis: the d
+ * offset of the insertion row of DH_ROWS, fgds_fmu/model/kinematics.py (PSM.json), via the
+ * generated derived.h. */
+#include "derived.h"
 
 /* One body as parameterised in fgds_fmu/model/parameters.py (Body). */
 typedef struct {
