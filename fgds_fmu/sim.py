@@ -17,11 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control.base import Controller
-from .model.kinematics import JOINT_UNITS, tip_position_fast
+from .model.kinematics import tip_position_fast
 from .model.plant import PSMPlant
-
-_EFFORT_UNITS = ("N.m", "N.m", "N")
-_JU = tuple(u.replace("·", ".") for u in JOINT_UNITS)
+from .units import EFFORT as _EFFORT_UNITS
+from .units import JOINT as _JU
 
 
 def _joint_fields(name: str, units, suffix: str = ""):

@@ -34,7 +34,7 @@ from .metadata import icon_png
 PACKAGE = Path(__file__).resolve().parents[1]  # .../fgds_fmu
 #: What the controller FMU needs from the package (files or folders, relative to it).
 BUNDLED = ("__init__.py", "control", "model", "fmu/__init__.py", "fmu/controller_slave.py", "fmu/sampling.py",
-            "fmu/units.py")
+            "fmu/units.py", "units.py")
 #: law → model identifier of its pythonfmu FMU, from the registry
 MODEL_NAMES = {law.name: law.fmu_model for law in REGISTRY.values()}
 

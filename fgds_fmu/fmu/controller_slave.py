@@ -39,15 +39,12 @@ from ..control import make_controller
 from ..control.registry import REGISTRY
 from ..model.kinematics import TOOL_OFFSET_DEFAULT
 from .sampling import SEMANTICS, samples_in_step
+from ..units import EFFORT, JOINT, JOINT_ACC, JOINT_RATE
 from .units import add_unit_definitions
 
 #: law → its parameter dataclass, from the registry
 PARAMS = {law.name: law.params_class() for law in REGISTRY.values()}
 
-JOINT = ("rad", "rad", "m")
-JOINT_RATE = ("rad/s", "rad/s", "m/s")
-JOINT_ACC = ("rad/s2", "rad/s2", "m/s2")
-EFFORT = ("N.m", "N.m", "N")
 
 #: name → (units per element, description)
 INPUTS = {

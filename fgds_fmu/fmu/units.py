@@ -1,31 +1,13 @@
-"""FMI 2.0 unit definitions (SI base-unit exponents) for the units our FMUs use."""
+"""FMI 2.0 unit definitions (§2.2.2) of the units our FMUs use, from the one units table
+(:mod:`fgds_fmu.units`)."""
 from __future__ import annotations
 
 from xml.etree.ElementTree import Element, SubElement
 
+from ..units import UNITS
+
 #: unit name → exponents of the SI base units (and rad), FMI 2.0 §2.2.2 BaseUnit.
-UNIT_DEFINITIONS: dict[str, dict[str, int]] = {
-    "s": {"s": 1},
-    "1/s": {"s": -1},
-    "1/s2": {"s": -2},
-    "m": {"m": 1},
-    "m/s": {"m": 1, "s": -1},
-    "m/s2": {"m": 1, "s": -2},
-    "rad": {"rad": 1},
-    "rad/s": {"rad": 1, "s": -1},
-    "rad/s2": {"rad": 1, "s": -2},
-    "N": {"kg": 1, "m": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2},
-    "N/m": {"kg": 1, "s": -2},
-    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
-    "N.s/m": {"kg": 1, "s": -1},
-    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
-    "N/(m.s)": {"kg": 1, "s": -3},
-    "N.m/(rad.s)": {"kg": 1, "m": 2, "s": -3, "rad": -1},
-    "J": {"kg": 1, "m": 2, "s": -2},
-    "kg": {"kg": 1},
-    "kg.m2": {"kg": 1, "m": 2},
-}
+UNIT_DEFINITIONS: dict[str, dict[str, int]] = {name: unit.base for name, unit in UNITS.items()}
 
 
 def add_unit_definitions(root: Element, units: set[str]) -> None:

@@ -24,13 +24,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..units import EFFORT_TEXT, JOINT
+
 #: Number of controlled joints.
 N_JOINTS = 3
 JOINT_NAMES = ("yaw", "pitch", "insertion")
 #: Unit of each joint coordinate.
-JOINT_UNITS = ("rad", "rad", "m")
+JOINT_UNITS = JOINT
 #: Unit of each joint effort.
-EFFORT_UNITS = ("N·m", "N·m", "N")
+EFFORT_UNITS = EFFORT_TEXT
 
 #: Modified DH rows (alpha rad, a m, offset rad|m, type) from PSM.json.
 DH_ROWS = (
