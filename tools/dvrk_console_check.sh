@@ -28,11 +28,15 @@
 # (libraries, default CONSOLE_BIN/../lib), IO_CONFIG, RUN_SECONDS, HOME_AFTER (s after the
 # console's start when home is asked, default 3), PERIOD (the console's IO and arm period
 # in s; default: the console's own, 1.5 kHz), CAPTURE (0: no capture, which costs the
-# emulator time per datagram; default 1), FGDS (default .venv/bin/fgds).
+# emulator time per datagram; default 1), FGDS (default .venv/bin/fgds), MOVE_AFTER (s after
+# HOMED when the driver sends a move_jp; default: no move) and MOVE (its offsets of the
+# first joints, rad or m, comma-separated; default 0.2,0.1,0.02), MOVE_TOLERANCE (largest
+# distance to the goal at the end that passes, rad or m; default 0.005).
 # Needs root (unshare -n), ip, timeout. The console's clean shutdown may crash (exit 139,
 # in mtsTask::CleanupInternal): its exit status is printed, not judged.
-# Exit status: 0 if PSM1 reached HOMED, 1 if not, 2 on a usage error or a missing
-# prerequisite.
+# Exit status: 0 if PSM1 reached HOMED and was still HOMED (no fault) at the end, and, with
+# MOVE_AFTER, ended within MOVE_TOLERANCE of the move's goal; 1 if not; 2 on a usage error
+# or a missing prerequisite.
 set -euo pipefail
 
 die() { echo "$0: error: $*" >&2; exit 2; }
@@ -52,6 +56,11 @@ driver=${DRIVER:-$lib_dir/libfgds_dvrk_driver.so}
 io_config=${IO_CONFIG:-$here/interfaces/sawRobotIO1394-PSM1-fgds.json}
 run_seconds=${RUN_SECONDS:-40}
 home_after=${HOME_AFTER:-3}
+move_tolerance=${MOVE_TOLERANCE:-0.005}
+if [ -n "${MOVE_AFTER:-}" ]; then
+    export FGDS_DRIVER_MOVE_AFTER=$MOVE_AFTER
+    [ -n "${MOVE:-}" ] && export FGDS_DRIVER_MOVE=$MOVE
+fi
 period=${PERIOD:-}
 capture=${CAPTURE:-1}
 console=$bin_dir/sawIntuitiveResearchKitSystem
@@ -190,9 +199,28 @@ fi
 tail -1 "$out/amp.log" | sed 's/^ */  emulator: /'
 last=$(grep -E "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm " "$log" | tail -1 | sed -E 's/^fgds-driver \[([0-9.]+)\] ARM_STATE: [^ ]+ (.*)$/\2 (since \1 s)/')
 echo "last state: ${last:-none}"
-if grep -qE "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm HOMED" "$log"; then
-    echo "PASS: $arm reached HOMED"
+if ! grep -qE "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm HOMED" "$log"; then
+    echo "FAIL: $arm did not reach HOMED (see $out)"
+    exit 1
+fi
+homed_at=$(grep -E "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm HOMED" "$log" | head -1 | sed -E 's/^fgds-driver \[([0-9.]+)\].*/\1/')
+case "$last" in
+    HOMED*) ;;
+    *) echo "FAIL: $arm reached HOMED at $homed_at s, then left it (last state: $last)"; exit 1 ;;
+esac
+if [ -n "${MOVE_AFTER:-}" ]; then
+    grep -E "^fgds-driver \[[0-9.]+\] MOVE: " "$log" | head -1 | sed -E 's/^fgds-driver \[([0-9.]+)\] MOVE: (.*)$/--- move: \2 at \1 s/' || true
+    error=$(grep -E "^fgds-driver \[[0-9.]+\] MOVE_ERROR: " "$log" | tail -1 | sed -E 's/.* ([0-9.eE+-]+)$/\1/')
+    if [ -z "$error" ]; then
+        echo "FAIL: $arm reached HOMED at $homed_at s but no move_jp was reported (MOVE_AFTER=$MOVE_AFTER s)"
+        exit 1
+    fi
+    if ! awk -v e="$error" -v tol="$move_tolerance" 'BEGIN { exit !(e <= tol) }'; then
+        echo "FAIL: $arm moved, but ended $error from the goal (tolerance $move_tolerance)"
+        exit 1
+    fi
+    echo "PASS: $arm reached HOMED at $homed_at s, stayed HOMED to the end and ended $error from the move_jp goal"
     exit 0
 fi
-echo "FAIL: $arm did not reach HOMED (see $out)"
-exit 1
+echo "PASS: $arm reached HOMED at $homed_at s and stayed HOMED to the end"
+exit 0

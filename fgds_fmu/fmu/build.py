@@ -156,12 +156,51 @@ def derived_constants() -> dict[str, float]:
     constants["PSM_INSERTION_OFFSET"] = float(kinematics.DH_ROWS[2][2])  # prismatic joint's DH offset
     for name in ("K1_BOUND", "K2_BOUND", "INV_TAU2_BOUND", "MAX_GAIN_TIMES_PERIOD"):
         constants[f"FGDS_{name}"] = float(getattr(dynamic_surface, name))
+    constants.update(_plant_constants())
+    constants.update(_nominal_constants())
     for law in REGISTRY.values():
         if law.native_model:
             defaults = law.params_class()()
             for f in fields(defaults):
                 value, key = getattr(defaults, f.name), f"{law.name.upper()}_{f.name.upper()}"
                 constants.update(_per_joint(key, value) if isinstance(value, tuple) else {key: float(value)})
+    return constants
+
+
+#: PSMPlant parameters whose start is another derived constant (the scenario's start, the
+#: arm's effort limits and tool offset), or not a Real
+_PLANT_NAMED_ELSEWHERE = re.compile(r"^(q0|qd0|effort_max)\[|^tool_offset$")
+_PLANT_PARAMETER_ROW = re.compile(r'^\s*X\(Real, [^,]+, "([^"]+)", parameter,', re.M)
+
+
+def _plant_constants() -> dict[str, float]:
+    """``PLANT_*``: the Python default of every Real parameter of PSMPlant's config.h
+    (PlantParams, fgds_fmu.model.parameters), so its table names them instead of copies."""
+    from .start_values import plant_default, plant_macro
+
+    text = (NATIVE_DIR / "PSMPlant" / "config.h").read_text(encoding="utf-8")
+    return {plant_macro(name): float(plant_default(name))
+            for name in _PLANT_PARAMETER_ROW.findall(text) if not _PLANT_NAMED_ELSEWHERE.search(name)}
+
+
+def _nominal_constants() -> dict[str, float]:
+    """``NOMINAL_*``: the controllers' nominal model (NOMINAL_INERTIA and GRAVITY of
+    fgds_fmu.model.parameters) for the native controllers' psm_nominal_model(): per body
+    mass (kg), centre of mass (m) and inertia about it (kg·m²), the carriage and
+    counterweight offsets along z3 (m), gravity (m/s²)."""
+    from ..model import parameters
+
+    nominal = parameters.NOMINAL_INERTIA
+    constants = {"NOMINAL_GRAVITY": float(parameters.GRAVITY),
+                 "NOMINAL_CARRIAGE_COM": float(nominal.carriage_com),
+                 "NOMINAL_COUNTERWEIGHT_COM": float(nominal.counterweight_com)}
+    for body in ("yaw", "pitch", "carriage", "counterweight"):
+        b, key = getattr(nominal, body), f"NOMINAL_{body.upper()}"
+        constants[f"{key}_MASS"] = float(b.mass)
+        constants.update(_per_joint(f"{key}_COM", b.com))
+        for entry, (r, c) in (("IXX", (0, 0)), ("IYY", (1, 1)), ("IZZ", (2, 2)), ("IXY", (0, 1)),
+                              ("IXZ", (0, 2)), ("IYZ", (1, 2))):
+            constants[f"{key}_{entry}"] = float(b.inertia[r][c])
     return constants
 
 

@@ -44,6 +44,39 @@ def plant_parameters(plant: dict | PlantParams | None, q0, qd0) -> dict:
     return params
 
 
+_INERTIA_ENTRY = {"Ixx": (0, 0), "Iyy": (1, 1), "Izz": (2, 2), "Ixy": (0, 1), "Ixz": (0, 2), "Iyz": (1, 2)}
+
+
+def plant_default(name: str):
+    """The Python default of the PSMPlant parameter ``name`` (FMI name, e.g.
+    ``friction.coulomb[1]``, ``inertia.yaw.Ixx``): PlantParams and the bodies of
+    fgds_fmu.model.parameters. KeyError for a name PlantParams does not hold."""
+    p = PlantParams()
+    base, _, index = name.partition("[")
+    i = int(index[:-1]) - 1 if index else None
+    parts = base.split(".")
+    try:
+        if parts[0] == "inertia" and len(parts) == 3:
+            body = getattr(p.inertia, parts[1])
+            if parts[2] == "mass":
+                return body.mass
+            if parts[2] == "com":
+                return body.com[i]
+            r, c = _INERTIA_ENTRY[parts[2]]
+            return body.inertia[r][c]
+        value = p
+        for part in parts:
+            value = getattr(value, part)
+        return value[i] if i is not None else value
+    except (AttributeError, IndexError, KeyError, TypeError):
+        raise KeyError(f"PlantParams has no parameter {name!r}") from None
+
+
+def plant_macro(name: str) -> str:
+    """The C macro of derived.h holding the default of the PSMPlant parameter ``name``."""
+    return "PLANT_" + name.replace(".", "_").replace("[", "_").replace("]", "").upper()
+
+
 def trajectory_parameters(trajectory: dict | None) -> dict:
     """FMU start values of Trajectory for SinusoidTrajectory-like settings (kind 1), or
     PointToPointTrajectory-like ones (``waypoints``, ``dwell``: kind 2)."""

@@ -58,6 +58,29 @@ def test_native_sources_hold_no_copy_of_the_python_constants():
             assert copy not in text, f"{path.relative_to(NATIVE_DIR)} holds {copy!r}"
 
 
+
+def test_every_plant_parameter_starts_at_a_python_value_not_a_literal():
+    """PSMPlant's table names a derived.h constant for every Real parameter; only the
+    initial velocities (the scenario starts at rest) are literal zeros."""
+    import re
+    text = (NATIVE_DIR / "PSMPlant" / "config.h").read_text()
+    literal = [m.group(1) for m in re.finditer(
+        r'X\(Real, [^,]+, "([^"]+)", parameter, fixed, "[^"]*", (-?[0-9][0-9.eE+-]*),', text)]
+    assert literal == ["qd0[1]", "qd0[2]", "qd0[3]"]
+
+
+def test_the_native_controllers_nominal_model_is_the_python_one():
+    """psm_nominal_model() holds no number of its own: NOMINAL_* of derived.h."""
+    import re
+    from fgds_fmu.model.parameters import GRAVITY, NOMINAL_INERTIA
+    text = (NATIVE_DIR / "controller" / "psm_controller.c").read_text()
+    body = text[text.index("void psm_nominal_model"):text.index("psm_rigid_body_setup(rb, NOMINAL")]
+    assert not re.search(r"[^A-Z_0-9][0-9]+\.[0-9]", body), body
+    constants = derived_constants()
+    assert constants["NOMINAL_PITCH_COM_3"] == NOMINAL_INERTIA.pitch.com[2]
+    assert constants["NOMINAL_COUNTERWEIGHT_IZZ"] == NOMINAL_INERTIA.counterweight.inertia[2][2]
+    assert constants["NOMINAL_GRAVITY"] == GRAVITY
+
 def test_c_reads_the_same_doubles_from_derived_h(tmp_path):
     """Compile a program printing each macro's bytes; they equal the Python doubles'."""
     constants = derived_constants()

@@ -107,100 +107,100 @@ typedef struct {
     X(Real, qd0[0], "qd0[1]", parameter, fixed, "rad/s", 0.0, NOMIN, NOMAX, "initial velocity, yaw") \
     X(Real, qd0[1], "qd0[2]", parameter, fixed, "rad/s", 0.0, NOMIN, NOMAX, "initial velocity, pitch") \
     X(Real, qd0[2], "qd0[3]", parameter, fixed, "m/s", 0.0, NOMIN, NOMAX, "initial velocity, insertion") \
-    X(Real, mass_scale, "mass_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on every mass and inertia (> 0)") \
-    X(Real, counterweight_scale, "counterweight_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "extra factor on the counterweight mass and inertia") \
-    X(Real, friction_scale, "friction_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on all friction terms") \
-    X(Real, coulomb_scale, "coulomb_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on the Coulomb terms") \
-    X(Real, viscous_scale, "viscous_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on the joint viscous terms") \
-    X(Real, cable_friction_scale, "cable_friction_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on the insertion cable Stribeck and viscous terms") \
-    X(Real, spring_scale, "spring_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on the joint springs and offsets") \
+    X(Real, mass_scale, "mass_scale", parameter, fixed, "", PLANT_MASS_SCALE, 0.0, NOMAX, "factor on every mass and inertia (> 0)") \
+    X(Real, counterweight_scale, "counterweight_scale", parameter, fixed, "", PLANT_COUNTERWEIGHT_SCALE, 0.0, NOMAX, "extra factor on the counterweight mass and inertia") \
+    X(Real, friction_scale, "friction_scale", parameter, fixed, "", PLANT_FRICTION_SCALE, 0.0, NOMAX, "factor on all friction terms") \
+    X(Real, coulomb_scale, "coulomb_scale", parameter, fixed, "", PLANT_COULOMB_SCALE, 0.0, NOMAX, "factor on the Coulomb terms") \
+    X(Real, viscous_scale, "viscous_scale", parameter, fixed, "", PLANT_VISCOUS_SCALE, 0.0, NOMAX, "factor on the joint viscous terms") \
+    X(Real, cable_friction_scale, "cable_friction_scale", parameter, fixed, "", PLANT_CABLE_FRICTION_SCALE, 0.0, NOMAX, "factor on the insertion cable Stribeck and viscous terms") \
+    X(Real, spring_scale, "spring_scale", parameter, fixed, "", PLANT_SPRING_SCALE, 0.0, NOMAX, "factor on the joint springs and offsets") \
     X(Boolean, hard_stops, "hard_stops", parameter, fixed, "", 1, NOMIN, NOMAX, "mechanical end stops beyond the soft joint limits") \
-    X(Real, disturbance_amplitude, "disturbance_amplitude", parameter, fixed, "", 0.0, 0.0, NOMAX, "factor on disturbance.amplitude (0 = no disturbance)") \
-    X(Real, disturbance_frequency_scale, "disturbance_frequency_scale", parameter, fixed, "", 1.0, 0.0, NOMAX, "factor on disturbance.frequency") \
+    X(Real, disturbance_amplitude, "disturbance_amplitude", parameter, fixed, "", PLANT_DISTURBANCE_AMPLITUDE, 0.0, NOMAX, "factor on disturbance.amplitude (0 = no disturbance)") \
+    X(Real, disturbance_frequency_scale, "disturbance_frequency_scale", parameter, fixed, "", PLANT_DISTURBANCE_FREQUENCY_SCALE, 0.0, NOMAX, "factor on disturbance.frequency") \
     X(Boolean, effort_limits, "effort_limits", parameter, fixed, "", 1, NOMIN, NOMAX, "saturate tau to +-effort_max") \
     X(Real, effort_max[0], "effort_max[1]", parameter, fixed, "N.m", PSM_EFFORT_MAX_1, 0.0, NOMAX, "actuator effort limit ftmax, yaw (PSM.json, > 0)") \
     X(Real, effort_max[1], "effort_max[2]", parameter, fixed, "N.m", PSM_EFFORT_MAX_2, 0.0, NOMAX, "actuator effort limit ftmax, pitch (PSM.json, > 0)") \
     X(Real, effort_max[2], "effort_max[3]", parameter, fixed, "N", PSM_EFFORT_MAX_3, 0.0, NOMAX, "actuator effort limit ftmax, insertion (PSM.json, > 0)") \
-    X(Real, gravity, "gravity", parameter, fixed, "m/s2", 9.81, 0.0, NOMAX, "gravitational acceleration along -z of the RCM frame") \
+    X(Real, gravity, "gravity", parameter, fixed, "m/s2", PLANT_GRAVITY, 0.0, NOMAX, "gravitational acceleration along -z of the RCM frame") \
     X(Real, tool_offset, "tool_offset", parameter, fixed, "m", PSM_TOOL_OFFSET, NOMIN, NOMAX, "tool tip along z3 from the frame-3 origin (LND 400006 shaft)") \
     X(Integer, substeps, "substeps", parameter, fixed, "", 2, 1, 1000, "RK4 sub-steps per communication step (2 at 1 ms agree with 16 to 1e-12)") \
-    X(Real, friction.coulomb[0], "friction.coulomb[1]", parameter, fixed, "N.m", 0.050003, 0.0, NOMAX, "Coulomb friction, yaw (WPI 2019)") \
-    X(Real, friction.coulomb[1], "friction.coulomb[2]", parameter, fixed, "N.m", 0.06682, 0.0, NOMAX, "Coulomb friction, pitch (WPI 2019)") \
-    X(Real, friction.coulomb[2], "friction.coulomb[3]", parameter, fixed, "N", 0.447595, 0.0, NOMAX, "Coulomb friction, insertion (WPI 2019)") \
-    X(Real, friction.viscous[0], "friction.viscous[1]", parameter, fixed, "N.m.s/rad", 0.090533, 0.0, NOMAX, "viscous friction, yaw (WPI 2019)") \
-    X(Real, friction.viscous[1], "friction.viscous[2]", parameter, fixed, "N.m.s/rad", 0.218062, 0.0, NOMAX, "viscous friction, pitch (WPI 2019)") \
-    X(Real, friction.viscous[2], "friction.viscous[3]", parameter, fixed, "N.s/m", 1.203565, 0.0, NOMAX, "viscous friction, insertion (WPI 2019)") \
-    X(Real, friction.v_smooth[0], "friction.v_smooth[1]", parameter, fixed, "rad/s", 0.02, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, yaw (> 0)") \
-    X(Real, friction.v_smooth[1], "friction.v_smooth[2]", parameter, fixed, "rad/s", 0.02, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, pitch (> 0)") \
-    X(Real, friction.v_smooth[2], "friction.v_smooth[3]", parameter, fixed, "m/s", 0.02, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, insertion (> 0)") \
-    X(Real, friction.stribeck_force, "friction.stribeck_force", parameter, fixed, "N", 0.6, 0.0, NOMAX, "insertion cable breakaway force above Coulomb") \
-    X(Real, friction.stribeck_velocity, "friction.stribeck_velocity", parameter, fixed, "m/s", 0.04, 0.0, NOMAX, "insertion cable Stribeck velocity (> 0)") \
-    X(Real, friction.cable_viscous, "friction.cable_viscous", parameter, fixed, "N.s/m", 1.5, 0.0, NOMAX, "insertion cable viscous friction") \
-    X(Real, springs.stiffness[0], "springs.stiffness[1]", parameter, fixed, "N.m/rad", 0.135145, 0.0, NOMAX, "joint spring, yaw (Fontanelli 2017)") \
-    X(Real, springs.stiffness[1], "springs.stiffness[2]", parameter, fixed, "N.m/rad", 0.355716, 0.0, NOMAX, "joint spring, pitch (Fontanelli 2017)") \
-    X(Real, springs.stiffness[2], "springs.stiffness[3]", parameter, fixed, "N/m", 0.0, 0.0, NOMAX, "joint spring, insertion") \
-    X(Real, springs.offset[0], "springs.offset[1]", parameter, fixed, "N.m", 0.00726, NOMIN, NOMAX, "constant spring offset, yaw (Fontanelli 2017)") \
-    X(Real, springs.offset[1], "springs.offset[2]", parameter, fixed, "N.m", 0.075896, NOMIN, NOMAX, "constant spring offset, pitch (Fontanelli 2017)") \
-    X(Real, springs.offset[2], "springs.offset[3]", parameter, fixed, "N", 0.0, NOMIN, NOMAX, "constant spring offset, insertion") \
-    X(Real, bodies[BODY_YAW].mass, "inertia.yaw.mass", parameter, fixed, "kg", 1.4705, 0.0, NOMAX, "yaw link mass") \
-    X(Real, bodies[BODY_YAW].com[0], "inertia.yaw.com[1]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "yaw link centre of mass, x1") \
-    X(Real, bodies[BODY_YAW].com[1], "inertia.yaw.com[2]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "yaw link centre of mass, y1") \
-    X(Real, bodies[BODY_YAW].com[2], "inertia.yaw.com[3]", parameter, fixed, "m", 0.019, NOMIN, NOMAX, "yaw link centre of mass, z1") \
-    X(Real, bodies[BODY_YAW].inertia[0], "inertia.yaw.Ixx", parameter, fixed, "kg.m2", 0.001, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
-    X(Real, bodies[BODY_YAW].inertia[1], "inertia.yaw.Iyy", parameter, fixed, "kg.m2", 0.001, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
-    X(Real, bodies[BODY_YAW].inertia[2], "inertia.yaw.Izz", parameter, fixed, "kg.m2", 0.00093, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
-    X(Real, bodies[BODY_YAW].inertia[3], "inertia.yaw.Ixy", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "yaw link product of inertia") \
-    X(Real, bodies[BODY_YAW].inertia[4], "inertia.yaw.Ixz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "yaw link product of inertia") \
-    X(Real, bodies[BODY_YAW].inertia[5], "inertia.yaw.Iyz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "yaw link product of inertia") \
-    X(Real, bodies[BODY_PITCH].mass, "inertia.pitch.mass", parameter, fixed, "kg", 3.78, 0.0, NOMAX, "lumped parallelogram mass") \
-    X(Real, bodies[BODY_PITCH].com[0], "inertia.pitch.com[1]", parameter, fixed, "m", -0.0068, NOMIN, NOMAX, "parallelogram centre of mass, x2") \
-    X(Real, bodies[BODY_PITCH].com[1], "inertia.pitch.com[2]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "parallelogram centre of mass, y2") \
-    X(Real, bodies[BODY_PITCH].com[2], "inertia.pitch.com[3]", parameter, fixed, "m", -0.00739, NOMIN, NOMAX, "parallelogram centre of mass, z2") \
-    X(Real, bodies[BODY_PITCH].inertia[0], "inertia.pitch.Ixx", parameter, fixed, "kg.m2", 0.164, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
-    X(Real, bodies[BODY_PITCH].inertia[1], "inertia.pitch.Iyy", parameter, fixed, "kg.m2", 0.02, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
-    X(Real, bodies[BODY_PITCH].inertia[2], "inertia.pitch.Izz", parameter, fixed, "kg.m2", 0.163, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
-    X(Real, bodies[BODY_PITCH].inertia[3], "inertia.pitch.Ixy", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "parallelogram product of inertia") \
-    X(Real, bodies[BODY_PITCH].inertia[4], "inertia.pitch.Ixz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "parallelogram product of inertia") \
-    X(Real, bodies[BODY_PITCH].inertia[5], "inertia.pitch.Iyz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "parallelogram product of inertia") \
-    X(Real, bodies[BODY_CARRIAGE].mass, "inertia.carriage.mass", parameter, fixed, "kg", 0.363027, 0.0, NOMAX, "insertion carriage + instrument mass (WPI m8)") \
-    X(Real, bodies[BODY_CARRIAGE].com[0], "inertia.carriage.com[1]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "carriage centre of mass, x3") \
-    X(Real, bodies[BODY_CARRIAGE].com[1], "inertia.carriage.com[2]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "carriage centre of mass, y3") \
-    X(Real, bodies[BODY_CARRIAGE].com[2], "inertia.carriage.com[3]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "carriage centre of mass, z3 (plus carriage_com)") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[0], "inertia.carriage.Ixx", parameter, fixed, "kg.m2", 0.0038, 0.0, NOMAX, "carriage inertia about its centre of mass") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[1], "inertia.carriage.Iyy", parameter, fixed, "kg.m2", 0.0038, 0.0, NOMAX, "carriage inertia about its centre of mass") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[2], "inertia.carriage.Izz", parameter, fixed, "kg.m2", 0.00037, 0.0, NOMAX, "carriage inertia about its centre of mass") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[3], "inertia.carriage.Ixy", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "carriage product of inertia") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[4], "inertia.carriage.Ixz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "carriage product of inertia") \
-    X(Real, bodies[BODY_CARRIAGE].inertia[5], "inertia.carriage.Iyz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "carriage product of inertia") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].mass, "inertia.counterweight.mass", parameter, fixed, "kg", 0.34994, 0.0, NOMAX, "counter-moving mass (WPI m9)") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].com[0], "inertia.counterweight.com[1]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "counterweight centre of mass, x") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].com[1], "inertia.counterweight.com[2]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "counterweight centre of mass, y") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].com[2], "inertia.counterweight.com[3]", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "counterweight centre of mass, z (plus counterweight_com)") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[0], "inertia.counterweight.Ixx", parameter, fixed, "kg.m2", 0.0036, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[1], "inertia.counterweight.Iyy", parameter, fixed, "kg.m2", 0.0036, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[2], "inertia.counterweight.Izz", parameter, fixed, "kg.m2", 0.00044, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[3], "inertia.counterweight.Ixy", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "counterweight product of inertia") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[4], "inertia.counterweight.Ixz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "counterweight product of inertia") \
-    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[5], "inertia.counterweight.Iyz", parameter, fixed, "kg.m2", 0.0, NOMIN, NOMAX, "counterweight product of inertia") \
-    X(Real, carriage_com, "inertia.carriage_com", parameter, fixed, "m", 0.0, NOMIN, NOMAX, "carriage centre of mass along z3 from the frame-3 origin") \
-    X(Real, counterweight_com, "inertia.counterweight_com", parameter, fixed, "m", 0.195, NOMIN, NOMAX, "counterweight centre of mass along z3 from the RCM at q3 = 0") \
-    X(Real, stops.margin[0], "stops.margin[1]", parameter, fixed, "rad", 0.035, 0.0, NOMAX, "end stop beyond the soft limits, yaw") \
-    X(Real, stops.margin[1], "stops.margin[2]", parameter, fixed, "rad", 0.035, 0.0, NOMAX, "end stop beyond the soft limits, pitch") \
-    X(Real, stops.margin[2], "stops.margin[3]", parameter, fixed, "m", 0.005, 0.0, NOMAX, "end stop beyond the soft limits, insertion") \
-    X(Real, stops.stiffness[0], "stops.stiffness[1]", parameter, fixed, "N.m/rad", 200.0, 0.0, NOMAX, "end-stop spring, yaw") \
-    X(Real, stops.stiffness[1], "stops.stiffness[2]", parameter, fixed, "N.m/rad", 200.0, 0.0, NOMAX, "end-stop spring, pitch") \
-    X(Real, stops.stiffness[2], "stops.stiffness[3]", parameter, fixed, "N/m", 20000.0, 0.0, NOMAX, "end-stop spring, insertion") \
-    X(Real, stops.damping[0], "stops.damping[1]", parameter, fixed, "N.m.s/rad", 2.0, 0.0, NOMAX, "end-stop contact damper, yaw") \
-    X(Real, stops.damping[1], "stops.damping[2]", parameter, fixed, "N.m.s/rad", 2.0, 0.0, NOMAX, "end-stop contact damper, pitch") \
-    X(Real, stops.damping[2], "stops.damping[3]", parameter, fixed, "N.s/m", 50.0, 0.0, NOMAX, "end-stop contact damper, insertion") \
-    X(Real, disturbance.amplitude[0], "disturbance.amplitude[1]", parameter, fixed, "N.m", 0.1, NOMIN, NOMAX, "disturbance amplitude, yaw (x disturbance_amplitude)") \
-    X(Real, disturbance.amplitude[1], "disturbance.amplitude[2]", parameter, fixed, "N.m", 0.1, NOMIN, NOMAX, "disturbance amplitude, pitch (x disturbance_amplitude)") \
-    X(Real, disturbance.amplitude[2], "disturbance.amplitude[3]", parameter, fixed, "N", 0.5, NOMIN, NOMAX, "disturbance amplitude, insertion (x disturbance_amplitude)") \
-    X(Real, disturbance.frequency[0], "disturbance.frequency[1]", parameter, fixed, "1/s", 1.3, NOMIN, NOMAX, "disturbance frequency in Hz, yaw") \
-    X(Real, disturbance.frequency[1], "disturbance.frequency[2]", parameter, fixed, "1/s", 1.7, NOMIN, NOMAX, "disturbance frequency in Hz, pitch") \
-    X(Real, disturbance.frequency[2], "disturbance.frequency[3]", parameter, fixed, "1/s", 2.1, NOMIN, NOMAX, "disturbance frequency in Hz, insertion") \
-    X(Real, disturbance.phase[0], "disturbance.phase[1]", parameter, fixed, "rad", 0.0, NOMIN, NOMAX, "disturbance phase, yaw") \
-    X(Real, disturbance.phase[1], "disturbance.phase[2]", parameter, fixed, "rad", 0.5, NOMIN, NOMAX, "disturbance phase, pitch") \
-    X(Real, disturbance.phase[2], "disturbance.phase[3]", parameter, fixed, "rad", 1.0, NOMIN, NOMAX, "disturbance phase, insertion")
+    X(Real, friction.coulomb[0], "friction.coulomb[1]", parameter, fixed, "N.m", PLANT_FRICTION_COULOMB_1, 0.0, NOMAX, "Coulomb friction, yaw (WPI 2019)") \
+    X(Real, friction.coulomb[1], "friction.coulomb[2]", parameter, fixed, "N.m", PLANT_FRICTION_COULOMB_2, 0.0, NOMAX, "Coulomb friction, pitch (WPI 2019)") \
+    X(Real, friction.coulomb[2], "friction.coulomb[3]", parameter, fixed, "N", PLANT_FRICTION_COULOMB_3, 0.0, NOMAX, "Coulomb friction, insertion (WPI 2019)") \
+    X(Real, friction.viscous[0], "friction.viscous[1]", parameter, fixed, "N.m.s/rad", PLANT_FRICTION_VISCOUS_1, 0.0, NOMAX, "viscous friction, yaw (WPI 2019)") \
+    X(Real, friction.viscous[1], "friction.viscous[2]", parameter, fixed, "N.m.s/rad", PLANT_FRICTION_VISCOUS_2, 0.0, NOMAX, "viscous friction, pitch (WPI 2019)") \
+    X(Real, friction.viscous[2], "friction.viscous[3]", parameter, fixed, "N.s/m", PLANT_FRICTION_VISCOUS_3, 0.0, NOMAX, "viscous friction, insertion (WPI 2019)") \
+    X(Real, friction.v_smooth[0], "friction.v_smooth[1]", parameter, fixed, "rad/s", PLANT_FRICTION_V_SMOOTH_1, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, yaw (> 0)") \
+    X(Real, friction.v_smooth[1], "friction.v_smooth[2]", parameter, fixed, "rad/s", PLANT_FRICTION_V_SMOOTH_2, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, pitch (> 0)") \
+    X(Real, friction.v_smooth[2], "friction.v_smooth[3]", parameter, fixed, "m/s", PLANT_FRICTION_V_SMOOTH_3, 0.0, NOMAX, "tanh smoothing velocity of the Coulomb term, insertion (> 0)") \
+    X(Real, friction.stribeck_force, "friction.stribeck_force", parameter, fixed, "N", PLANT_FRICTION_STRIBECK_FORCE, 0.0, NOMAX, "insertion cable breakaway force above Coulomb") \
+    X(Real, friction.stribeck_velocity, "friction.stribeck_velocity", parameter, fixed, "m/s", PLANT_FRICTION_STRIBECK_VELOCITY, 0.0, NOMAX, "insertion cable Stribeck velocity (> 0)") \
+    X(Real, friction.cable_viscous, "friction.cable_viscous", parameter, fixed, "N.s/m", PLANT_FRICTION_CABLE_VISCOUS, 0.0, NOMAX, "insertion cable viscous friction") \
+    X(Real, springs.stiffness[0], "springs.stiffness[1]", parameter, fixed, "N.m/rad", PLANT_SPRINGS_STIFFNESS_1, 0.0, NOMAX, "joint spring, yaw (Fontanelli 2017)") \
+    X(Real, springs.stiffness[1], "springs.stiffness[2]", parameter, fixed, "N.m/rad", PLANT_SPRINGS_STIFFNESS_2, 0.0, NOMAX, "joint spring, pitch (Fontanelli 2017)") \
+    X(Real, springs.stiffness[2], "springs.stiffness[3]", parameter, fixed, "N/m", PLANT_SPRINGS_STIFFNESS_3, 0.0, NOMAX, "joint spring, insertion") \
+    X(Real, springs.offset[0], "springs.offset[1]", parameter, fixed, "N.m", PLANT_SPRINGS_OFFSET_1, NOMIN, NOMAX, "constant spring offset, yaw (Fontanelli 2017)") \
+    X(Real, springs.offset[1], "springs.offset[2]", parameter, fixed, "N.m", PLANT_SPRINGS_OFFSET_2, NOMIN, NOMAX, "constant spring offset, pitch (Fontanelli 2017)") \
+    X(Real, springs.offset[2], "springs.offset[3]", parameter, fixed, "N", PLANT_SPRINGS_OFFSET_3, NOMIN, NOMAX, "constant spring offset, insertion") \
+    X(Real, bodies[BODY_YAW].mass, "inertia.yaw.mass", parameter, fixed, "kg", PLANT_INERTIA_YAW_MASS, 0.0, NOMAX, "yaw link mass") \
+    X(Real, bodies[BODY_YAW].com[0], "inertia.yaw.com[1]", parameter, fixed, "m", PLANT_INERTIA_YAW_COM_1, NOMIN, NOMAX, "yaw link centre of mass, x1") \
+    X(Real, bodies[BODY_YAW].com[1], "inertia.yaw.com[2]", parameter, fixed, "m", PLANT_INERTIA_YAW_COM_2, NOMIN, NOMAX, "yaw link centre of mass, y1") \
+    X(Real, bodies[BODY_YAW].com[2], "inertia.yaw.com[3]", parameter, fixed, "m", PLANT_INERTIA_YAW_COM_3, NOMIN, NOMAX, "yaw link centre of mass, z1") \
+    X(Real, bodies[BODY_YAW].inertia[0], "inertia.yaw.Ixx", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IXX, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
+    X(Real, bodies[BODY_YAW].inertia[1], "inertia.yaw.Iyy", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IYY, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
+    X(Real, bodies[BODY_YAW].inertia[2], "inertia.yaw.Izz", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IZZ, 0.0, NOMAX, "yaw link inertia about its centre of mass") \
+    X(Real, bodies[BODY_YAW].inertia[3], "inertia.yaw.Ixy", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IXY, NOMIN, NOMAX, "yaw link product of inertia") \
+    X(Real, bodies[BODY_YAW].inertia[4], "inertia.yaw.Ixz", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IXZ, NOMIN, NOMAX, "yaw link product of inertia") \
+    X(Real, bodies[BODY_YAW].inertia[5], "inertia.yaw.Iyz", parameter, fixed, "kg.m2", PLANT_INERTIA_YAW_IYZ, NOMIN, NOMAX, "yaw link product of inertia") \
+    X(Real, bodies[BODY_PITCH].mass, "inertia.pitch.mass", parameter, fixed, "kg", PLANT_INERTIA_PITCH_MASS, 0.0, NOMAX, "lumped parallelogram mass") \
+    X(Real, bodies[BODY_PITCH].com[0], "inertia.pitch.com[1]", parameter, fixed, "m", PLANT_INERTIA_PITCH_COM_1, NOMIN, NOMAX, "parallelogram centre of mass, x2") \
+    X(Real, bodies[BODY_PITCH].com[1], "inertia.pitch.com[2]", parameter, fixed, "m", PLANT_INERTIA_PITCH_COM_2, NOMIN, NOMAX, "parallelogram centre of mass, y2") \
+    X(Real, bodies[BODY_PITCH].com[2], "inertia.pitch.com[3]", parameter, fixed, "m", PLANT_INERTIA_PITCH_COM_3, NOMIN, NOMAX, "parallelogram centre of mass, z2") \
+    X(Real, bodies[BODY_PITCH].inertia[0], "inertia.pitch.Ixx", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IXX, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
+    X(Real, bodies[BODY_PITCH].inertia[1], "inertia.pitch.Iyy", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IYY, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
+    X(Real, bodies[BODY_PITCH].inertia[2], "inertia.pitch.Izz", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IZZ, 0.0, NOMAX, "parallelogram inertia about its centre of mass") \
+    X(Real, bodies[BODY_PITCH].inertia[3], "inertia.pitch.Ixy", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IXY, NOMIN, NOMAX, "parallelogram product of inertia") \
+    X(Real, bodies[BODY_PITCH].inertia[4], "inertia.pitch.Ixz", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IXZ, NOMIN, NOMAX, "parallelogram product of inertia") \
+    X(Real, bodies[BODY_PITCH].inertia[5], "inertia.pitch.Iyz", parameter, fixed, "kg.m2", PLANT_INERTIA_PITCH_IYZ, NOMIN, NOMAX, "parallelogram product of inertia") \
+    X(Real, bodies[BODY_CARRIAGE].mass, "inertia.carriage.mass", parameter, fixed, "kg", PLANT_INERTIA_CARRIAGE_MASS, 0.0, NOMAX, "insertion carriage + instrument mass (WPI m8)") \
+    X(Real, bodies[BODY_CARRIAGE].com[0], "inertia.carriage.com[1]", parameter, fixed, "m", PLANT_INERTIA_CARRIAGE_COM_1, NOMIN, NOMAX, "carriage centre of mass, x3") \
+    X(Real, bodies[BODY_CARRIAGE].com[1], "inertia.carriage.com[2]", parameter, fixed, "m", PLANT_INERTIA_CARRIAGE_COM_2, NOMIN, NOMAX, "carriage centre of mass, y3") \
+    X(Real, bodies[BODY_CARRIAGE].com[2], "inertia.carriage.com[3]", parameter, fixed, "m", PLANT_INERTIA_CARRIAGE_COM_3, NOMIN, NOMAX, "carriage centre of mass, z3 (plus carriage_com)") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[0], "inertia.carriage.Ixx", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IXX, 0.0, NOMAX, "carriage inertia about its centre of mass") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[1], "inertia.carriage.Iyy", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IYY, 0.0, NOMAX, "carriage inertia about its centre of mass") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[2], "inertia.carriage.Izz", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IZZ, 0.0, NOMAX, "carriage inertia about its centre of mass") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[3], "inertia.carriage.Ixy", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IXY, NOMIN, NOMAX, "carriage product of inertia") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[4], "inertia.carriage.Ixz", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IXZ, NOMIN, NOMAX, "carriage product of inertia") \
+    X(Real, bodies[BODY_CARRIAGE].inertia[5], "inertia.carriage.Iyz", parameter, fixed, "kg.m2", PLANT_INERTIA_CARRIAGE_IYZ, NOMIN, NOMAX, "carriage product of inertia") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].mass, "inertia.counterweight.mass", parameter, fixed, "kg", PLANT_INERTIA_COUNTERWEIGHT_MASS, 0.0, NOMAX, "counter-moving mass (WPI m9)") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].com[0], "inertia.counterweight.com[1]", parameter, fixed, "m", PLANT_INERTIA_COUNTERWEIGHT_COM_1, NOMIN, NOMAX, "counterweight centre of mass, x") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].com[1], "inertia.counterweight.com[2]", parameter, fixed, "m", PLANT_INERTIA_COUNTERWEIGHT_COM_2, NOMIN, NOMAX, "counterweight centre of mass, y") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].com[2], "inertia.counterweight.com[3]", parameter, fixed, "m", PLANT_INERTIA_COUNTERWEIGHT_COM_3, NOMIN, NOMAX, "counterweight centre of mass, z (plus counterweight_com)") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[0], "inertia.counterweight.Ixx", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IXX, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[1], "inertia.counterweight.Iyy", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IYY, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[2], "inertia.counterweight.Izz", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IZZ, 0.0, NOMAX, "counterweight inertia about its centre of mass") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[3], "inertia.counterweight.Ixy", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IXY, NOMIN, NOMAX, "counterweight product of inertia") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[4], "inertia.counterweight.Ixz", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IXZ, NOMIN, NOMAX, "counterweight product of inertia") \
+    X(Real, bodies[BODY_COUNTERWEIGHT].inertia[5], "inertia.counterweight.Iyz", parameter, fixed, "kg.m2", PLANT_INERTIA_COUNTERWEIGHT_IYZ, NOMIN, NOMAX, "counterweight product of inertia") \
+    X(Real, carriage_com, "inertia.carriage_com", parameter, fixed, "m", PLANT_INERTIA_CARRIAGE_COM, NOMIN, NOMAX, "carriage centre of mass along z3 from the frame-3 origin") \
+    X(Real, counterweight_com, "inertia.counterweight_com", parameter, fixed, "m", PLANT_INERTIA_COUNTERWEIGHT_COM, NOMIN, NOMAX, "counterweight centre of mass along z3 from the RCM at q3 = 0") \
+    X(Real, stops.margin[0], "stops.margin[1]", parameter, fixed, "rad", PLANT_STOPS_MARGIN_1, 0.0, NOMAX, "end stop beyond the soft limits, yaw") \
+    X(Real, stops.margin[1], "stops.margin[2]", parameter, fixed, "rad", PLANT_STOPS_MARGIN_2, 0.0, NOMAX, "end stop beyond the soft limits, pitch") \
+    X(Real, stops.margin[2], "stops.margin[3]", parameter, fixed, "m", PLANT_STOPS_MARGIN_3, 0.0, NOMAX, "end stop beyond the soft limits, insertion") \
+    X(Real, stops.stiffness[0], "stops.stiffness[1]", parameter, fixed, "N.m/rad", PLANT_STOPS_STIFFNESS_1, 0.0, NOMAX, "end-stop spring, yaw") \
+    X(Real, stops.stiffness[1], "stops.stiffness[2]", parameter, fixed, "N.m/rad", PLANT_STOPS_STIFFNESS_2, 0.0, NOMAX, "end-stop spring, pitch") \
+    X(Real, stops.stiffness[2], "stops.stiffness[3]", parameter, fixed, "N/m", PLANT_STOPS_STIFFNESS_3, 0.0, NOMAX, "end-stop spring, insertion") \
+    X(Real, stops.damping[0], "stops.damping[1]", parameter, fixed, "N.m.s/rad", PLANT_STOPS_DAMPING_1, 0.0, NOMAX, "end-stop contact damper, yaw") \
+    X(Real, stops.damping[1], "stops.damping[2]", parameter, fixed, "N.m.s/rad", PLANT_STOPS_DAMPING_2, 0.0, NOMAX, "end-stop contact damper, pitch") \
+    X(Real, stops.damping[2], "stops.damping[3]", parameter, fixed, "N.s/m", PLANT_STOPS_DAMPING_3, 0.0, NOMAX, "end-stop contact damper, insertion") \
+    X(Real, disturbance.amplitude[0], "disturbance.amplitude[1]", parameter, fixed, "N.m", PLANT_DISTURBANCE_AMPLITUDE_1, NOMIN, NOMAX, "disturbance amplitude, yaw (x disturbance_amplitude)") \
+    X(Real, disturbance.amplitude[1], "disturbance.amplitude[2]", parameter, fixed, "N.m", PLANT_DISTURBANCE_AMPLITUDE_2, NOMIN, NOMAX, "disturbance amplitude, pitch (x disturbance_amplitude)") \
+    X(Real, disturbance.amplitude[2], "disturbance.amplitude[3]", parameter, fixed, "N", PLANT_DISTURBANCE_AMPLITUDE_3, NOMIN, NOMAX, "disturbance amplitude, insertion (x disturbance_amplitude)") \
+    X(Real, disturbance.frequency[0], "disturbance.frequency[1]", parameter, fixed, "1/s", PLANT_DISTURBANCE_FREQUENCY_1, NOMIN, NOMAX, "disturbance frequency in Hz, yaw") \
+    X(Real, disturbance.frequency[1], "disturbance.frequency[2]", parameter, fixed, "1/s", PLANT_DISTURBANCE_FREQUENCY_2, NOMIN, NOMAX, "disturbance frequency in Hz, pitch") \
+    X(Real, disturbance.frequency[2], "disturbance.frequency[3]", parameter, fixed, "1/s", PLANT_DISTURBANCE_FREQUENCY_3, NOMIN, NOMAX, "disturbance frequency in Hz, insertion") \
+    X(Real, disturbance.phase[0], "disturbance.phase[1]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_1, NOMIN, NOMAX, "disturbance phase, yaw") \
+    X(Real, disturbance.phase[1], "disturbance.phase[2]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_2, NOMIN, NOMAX, "disturbance phase, pitch") \
+    X(Real, disturbance.phase[2], "disturbance.phase[3]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_3, NOMIN, NOMAX, "disturbance phase, insertion")
 
 #endif

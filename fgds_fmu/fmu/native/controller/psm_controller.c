@@ -6,19 +6,21 @@
 #include "psm_kinematics.h"
 
 void psm_nominal_model(PsmRigidBody *rb) {
-    /* NOMINAL_INERTIA of fgds_fmu/model/parameters.py (Fontanelli 2017 insertion stage,
-     * CAD-mass yaw and pitch), bodies yaw, pitch, carriage, counterweight: mass kg, centre
-     * of mass m in the joint frame, inertia about it kg.m2 (xx, yy, zz, xy, xz, yz).
-     * tests/fmu/test_native_controller.py compares every effort with the Python controller
-     * on nominal_model(), so a change there fails until this table follows. */
+    /* NOMINAL_INERTIA and GRAVITY of fgds_fmu/model/parameters.py, through derived.h:
+     * bodies yaw, pitch, carriage, counterweight: mass kg, centre of mass m in the joint
+     * frame, inertia about it kg.m2 (xx, yy, zz, xy, xz, yz). */
     static const BodyParams NOMINAL[4] = {
-        {1.4705, {0.0, 0.0, 0.0150}, {0.0012, 0.0012, 0.0010, 0.0, 0.0, 0.0}},
-        {3.78, {-0.0060, 0.0, -0.0065}, {0.1500, 0.0200, 0.1500, 0.0, 0.0, 0.0}},
-        {0.2377, {0.0, 0.0, 0.0}, {0.0030, 0.0030, 0.0003, 0.0, 0.0, 0.0}},
-        {0.179, {0.0, 0.0, 0.0}, {0.0030, 0.0030, 0.0003, 0.0, 0.0, 0.0}},
+        {NOMINAL_YAW_MASS, {NOMINAL_YAW_COM_1, NOMINAL_YAW_COM_2, NOMINAL_YAW_COM_3},
+         {NOMINAL_YAW_IXX, NOMINAL_YAW_IYY, NOMINAL_YAW_IZZ, NOMINAL_YAW_IXY, NOMINAL_YAW_IXZ, NOMINAL_YAW_IYZ}},
+        {NOMINAL_PITCH_MASS, {NOMINAL_PITCH_COM_1, NOMINAL_PITCH_COM_2, NOMINAL_PITCH_COM_3},
+         {NOMINAL_PITCH_IXX, NOMINAL_PITCH_IYY, NOMINAL_PITCH_IZZ, NOMINAL_PITCH_IXY, NOMINAL_PITCH_IXZ, NOMINAL_PITCH_IYZ}},
+        {NOMINAL_CARRIAGE_MASS, {NOMINAL_CARRIAGE_COM_1, NOMINAL_CARRIAGE_COM_2, NOMINAL_CARRIAGE_COM_3},
+         {NOMINAL_CARRIAGE_IXX, NOMINAL_CARRIAGE_IYY, NOMINAL_CARRIAGE_IZZ, NOMINAL_CARRIAGE_IXY, NOMINAL_CARRIAGE_IXZ, NOMINAL_CARRIAGE_IYZ}},
+        {NOMINAL_COUNTERWEIGHT_MASS, {NOMINAL_COUNTERWEIGHT_COM_1, NOMINAL_COUNTERWEIGHT_COM_2, NOMINAL_COUNTERWEIGHT_COM_3},
+         {NOMINAL_COUNTERWEIGHT_IXX, NOMINAL_COUNTERWEIGHT_IYY, NOMINAL_COUNTERWEIGHT_IZZ, NOMINAL_COUNTERWEIGHT_IXY, NOMINAL_COUNTERWEIGHT_IXZ, NOMINAL_COUNTERWEIGHT_IYZ}},
     };
-    const double carriage_com = 0.0, counterweight_com = 0.195; /* m along z3 */
-    const double gravity = 9.81;                                /* m/s2, parameters.py GRAVITY */
+    const double carriage_com = NOMINAL_CARRIAGE_COM, counterweight_com = NOMINAL_COUNTERWEIGHT_COM; /* m, z3 */
+    const double gravity = NOMINAL_GRAVITY;                                                      /* m/s2 */
     psm_rigid_body_setup(rb, NOMINAL, carriage_com, counterweight_com, 1.0, 1.0, gravity);
 }
 
