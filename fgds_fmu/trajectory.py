@@ -54,6 +54,11 @@ class SinusoidTrajectory:
                 i = int(bad[0])
                 raise ValueError(
                     f"sinusoid peak {what} of joint {i + 1} is {peak[i]:.4g}, above the dVRK limit {lim[i]:.4g}")
+        # Python-float copies for sample(), set past the frozen dataclass's __setattr__.
+        self._c: list[float]
+        self._a: list[float]
+        self._w: list[float]
+        self._phi: list[float]
         object.__setattr__(self, "_c", c.tolist())
         object.__setattr__(self, "_a", a.tolist())
         object.__setattr__(self, "_w", w.tolist())
@@ -102,6 +107,9 @@ class PointToPointTrajectory:
             starts.append(t)
             durations.append(dur)
             t += dur
+        self._pts: np.ndarray
+        self._starts: np.ndarray
+        self._durations: np.ndarray
         object.__setattr__(self, "_pts", pts)
         object.__setattr__(self, "_starts", np.array(starts))
         object.__setattr__(self, "_durations", np.array(durations))

@@ -181,7 +181,7 @@ class FGDSController(Controller):
 
     @property
     def diagnostics(self) -> dict:
-        out = {k: v for k, v in self._last.items() if k != "tau"}
+        out: dict[str, list[float] | float] = {k: v for k, v in self._last.items() if k != "tau"}
         out["zeta"] = self.margins()["zeta"] if self._initialised else self.design_margins["zeta"]
         return out
 

@@ -55,7 +55,7 @@ class Body:
     def scaled(self, factor: float) -> "Body":
         """Mass and inertia scaled by ``factor`` (a uniformly denser body)."""
         i = np.asarray(self.inertia) * factor
-        return Body(self.mass * factor, self.com, tuple(map(tuple, i)))
+        return Body(self.mass * factor, self.com, tuple(map(tuple, i)))  # type: ignore[arg-type]  # 3x3 rows of a 3x3 array
 
 
 def _diag(xx: float, yy: float, zz: float):

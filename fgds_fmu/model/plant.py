@@ -94,6 +94,21 @@ def _finite3(x, name: str) -> np.ndarray:
 class PSMPlant:
     """The true plant. Stateless apart from its parameters: state (q, q̇) is passed in."""
 
+    # Python-float copies of the per-joint arrays, for the scalar hot path (set in __init__).
+    _fc_l: list[float]
+    _fv_l: list[float]
+    _vs_l: list[float]
+    _k_l: list[float]
+    _o_l: list[float]
+    _stop_lo_l: list[float]
+    _stop_hi_l: list[float]
+    _stop_k_l: list[float]
+    _stop_d_l: list[float]
+    _dist_a_l: list[float]
+    _dist_w_l: list[float]
+    _dist_phi_l: list[float]
+    _effort_max_l: list[float]
+
     def __init__(self, params: PlantParams | None = None):
         self.params = p = params or PlantParams()
         self.rigid_body = RigidBodyModel(p.inertia.scaled(p.mass_scale, p.counterweight_scale), p.gravity)
