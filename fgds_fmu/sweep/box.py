@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import sys
 from dataclasses import dataclass
 
 # Nothing heavy at import time (``fgds sweep --help`` lists the factors and the default box):
@@ -197,9 +198,9 @@ def parse_box(spec: str) -> Box:
 
 def load_box(path) -> Box:
     """A box from a TOML file: ``factor = [min, max]`` or ``factor = value`` per line."""
-    try:
+    if sys.version_info >= (3, 11):
         import tomllib
-    except ModuleNotFoundError:  # Python 3.10
+    else:  # Python 3.10
         import tomli as tomllib
 
     with open(path, "rb") as fh:

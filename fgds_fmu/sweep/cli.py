@@ -67,10 +67,10 @@ def cmd_sweep(args) -> int:
                       batch_size=args.batch_size, force_new=args.force_new, progress=not args.no_progress,
                       on_start=announce)
     except KeyboardInterrupt as exc:
-        stats = getattr(exc, "stats", None)
-        if stats is not None:
-            print(f"sweep: interrupted: {stats.ran} runs done ({stats.failed} failed) and written to {args.out}, "
-                  f"{stats.skipped} were already there, {stats.planned - stats.ran - stats.skipped} not run; "
+        partial = getattr(exc, "stats", None)
+        if partial is not None:
+            print(f"sweep: interrupted: {partial.ran} runs done ({partial.failed} failed) and written to {args.out}, "
+                  f"{partial.skipped} were already there, {partial.planned - partial.ran - partial.skipped} not run; "
                   "run the same command again to resume", flush=True)
         raise
     print(f"sweep: {stats.ran} runs done ({stats.failed} failed), {stats.skipped} were already in {args.out}")

@@ -23,6 +23,7 @@ import sys
 import threading
 from contextlib import closing, contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 from tqdm import tqdm
 
@@ -146,7 +147,7 @@ def sweep(box: Box, samples: int, seed: int, controllers, out, *, backend: str =
     if batch_size is not None and batch_size < 1:
         raise ValueError(f"batch size must be >= 1, got {batch_size}")
 
-    experiment = {"seed": seed, "box_hash": box.digest(), "duration_s": float(duration), "period_s": float(period)}
+    experiment: dict[str, Any] = {"seed": seed, "box_hash": box.digest(), "duration_s": float(duration), "period_s": float(period)}
     writer, done = open_for_append(out, experiment, force_new)
     with writer:
         specs = [RunSpec(draw(box, seed, i), c, backend, seed, experiment["box_hash"], float(duration), float(period))
@@ -161,7 +162,7 @@ def sweep(box: Box, samples: int, seed: int, controllers, out, *, backend: str =
         try:
             _run_todo(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress)
         except KeyboardInterrupt as exc:
-            exc.stats = stats
+            exc.stats = stats  # type: ignore[attr-defined]  # read by the CLI's interrupt message
             raise
     return stats
 

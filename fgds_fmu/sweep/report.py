@@ -66,7 +66,7 @@ def compare(rows: list[dict], a: str = "fgds", b: str = "ctm") -> dict | None:
     paired = sorted(ra.keys() & rb.keys())
     if not paired:
         return None
-    wins = {k: [] for k in (*AXES, "all")}
+    wins: dict[str, list[bool]] = {k: [] for k in (*AXES, "all")}
     ratios = []
     for s in paired:
         if ra[s]["failed"]:
@@ -81,14 +81,14 @@ def compare(rows: list[dict], a: str = "fgds", b: str = "ctm") -> dict | None:
             wins[k].append(bool(w))
         wins["all"].append(bool(win.all()))
     n = len(paired)
-    ratios = np.array(ratios).reshape(-1, 3)
+    table = np.array(ratios).reshape(-1, 3)
     out = {"controllers": [a, b], "paired": n,
            "beats": {k: sum(v) for k, v in wins.items()},
            "fraction": {k: sum(v) / n for k, v in wins.items()},
            "every_sample": all(wins["all"]),
            "not_beaten": [s for s, w in zip(paired, wins["all"]) if not w]}
-    if len(ratios):
-        out["error_ratio"] = {stat: dict(zip(AXES, map(float, fn(ratios, axis=0))))
+    if len(table):
+        out["error_ratio"] = {stat: dict(zip(AXES, map(float, fn(table, axis=0))))
                               for stat, fn in (("min", np.min), ("median", np.median))}
     return out
 
@@ -113,8 +113,8 @@ def summarize(rows: list[dict]) -> dict:
             crows = [r for r in brows if r["controller"] == ctl]
             groups[ctl] = {"runs": len(crows), "failed": sum(r["failed"] for r in crows), "metrics": {}}
             for field, _, _, _, worst in METRICS:
-                vals = np.array([r[field] for r in crows if not r["failed"]], dtype=float)
-                st = _stats(vals, worst)
+                finished = np.array([r[field] for r in crows if not r["failed"]], dtype=float)
+                st = _stats(finished, worst)
                 if st is not None:
                     groups[ctl]["metrics"][field] = st
         out["backends"][backend] = {"controllers": groups, "fgds_vs_ctm": compare(brows)}
@@ -225,7 +225,7 @@ def _fig_ratio(rows, path):
     ax = fig.subplots()
     bins = np.geomspace(min(ratio.min(), 0.9), max(ratio.max(), 1.1), 30)
     for j, a in enumerate(AXES):
-        ax.hist(ratio[:, j], bins=bins, histtype="step", lw=1.5, label=a.upper())
+        ax.hist(ratio[:, j], bins=bins.tolist(), histtype="step", lw=1.5, label=a.upper())
     ax.axvline(1.0, color="k", ls="--", lw=1)
     ax.set_xscale("log")
     ax.set_xlabel("CTM / FGDS RMS tip error (> 1: FGDS better)")

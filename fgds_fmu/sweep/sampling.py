@@ -31,7 +31,7 @@ def draw(box: Box, seed: int, index: int) -> dict:
     if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
         raise ValueError(f"sample index must be an integer >= 0, got {index!r}")
     u = np.random.default_rng([seed, int(index)]).random(len(FACTORS))
-    out = {"sample": int(index)}
+    out: dict[str, int | float] = {"sample": int(index)}
     for f, uk in zip(FACTORS, u.tolist()):
         lo, hi = box.bounds(f.name)
         out[f.name] = lo + (hi - lo) * uk if lo < hi else lo
