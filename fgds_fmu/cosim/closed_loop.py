@@ -61,7 +61,7 @@ def trajectory_parameters(trajectory: dict | None) -> dict:
     trajectory = dict(trajectory or {})
     if "waypoints" in trajectory:
         pts = np.asarray(trajectory.pop("waypoints"), dtype=float)
-        params = {"kind": 2, "n_waypoints": len(pts)}
+        params: dict[str, float] = {"kind": 2, "n_waypoints": len(pts)}
         for k, p in enumerate(pts):
             params.update({f"waypoints[{k + 1},{i + 1}]": float(v) for i, v in enumerate(p)})
         if "dwell" in trajectory:
@@ -149,7 +149,7 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: flo
                        ("x_tip", "plant")):
         for v in _joint(name):
             source[v] = f"{comp}.{v}"
-    extra = [v for name in DIAGNOSTICS for v in _joint(name) if f"controller.{v}" in d.dtype.names]
+    extra = [v for name in DIAGNOSTICS for v in _joint(name) if f"controller.{v}" in (d.dtype.names or ())]
     names = [n for n, _ in BASE_FIELDS] + extra
     data = np.zeros(len(d), dtype=[(n, float) for n in names])
     for n in names:
@@ -187,7 +187,7 @@ def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = No
     traj_settings = dict(trajectory or {})
     py_traj = (PointToPointTrajectory(**{k: v for k, v in traj_settings.items() if k in ("waypoints", "dwell")})
                if "waypoints" in traj_settings else
-               SinusoidTrajectory(**{k: tuple(np.broadcast_to(v, 3)) for k, v in traj_settings.items()
+               SinusoidTrajectory(**{k: tuple(np.broadcast_to(v, 3)) for k, v in traj_settings.items()  # type: ignore[arg-type]  # 3-tuples, never limits
                                      if k in ("center", "amplitude", "frequency", "phase")}))
     q_start = py_traj.sample(0.0)[0] if q0 is None else np.asarray(q0, dtype=float)
     pp = plant_parameters(plant, q_start, np.zeros(3) if qd0 is None else qd0)

@@ -96,7 +96,7 @@ def run_master(ssp, stop_time: float, step: float) -> np.ndarray:
     feedthrough = {f"{c.name}.{v}" for c in sim.components.values() for v in c.feedthrough}
     data = sim.run((n + 1) * step, step).data
     return _table(n, step, {name: data[name][:n] if name in feedthrough else data[name][1:]
-                            for name in data.dtype.names[1:]})
+                            for name in (data.dtype.names or ())[1:]})
 
 
 def run_fmpy_ssp(ssp, stop_time: float, step: float) -> np.ndarray:
@@ -194,7 +194,7 @@ def _import_ecospy():
     from importlib import metadata
 
     try:
-        lib = next(f for f in metadata.distribution("tbb").files if f.name == "libtbb.so.12")
+        lib = next(f for f in metadata.distribution("tbb").files or () if f.name == "libtbb.so.12")
     except (metadata.PackageNotFoundError, StopIteration):
         raise EngineNotInstalled(f"ecos: ecospy cannot load ({first}); pip install tbb") from None
     ctypes.CDLL(str(lib.locate()), mode=ctypes.RTLD_GLOBAL)

@@ -35,6 +35,7 @@ import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -55,7 +56,7 @@ class _Component:
     name: str
     path: Path
     parameters: dict
-    md: object = None
+    md: Any = None  # fmpy's ModelDescription
     slave: FMU2Slave | None = None
     unzipdir: str | None = None
     variables: dict = field(default_factory=dict)  # name → ScalarVariable
@@ -112,7 +113,7 @@ def _deferred_signals():
     if threading.current_thread() is not threading.main_thread():
         yield pending
         return
-    previous = {}
+    previous: dict[Any, Any] = {}  # signal → the Python handler it had
     for sig in (signal.SIGINT, signal.SIGTERM):
         handler = signal.getsignal(sig)
         if callable(handler):  # a Python handler (default_int_handler, or the application's)
@@ -346,7 +347,7 @@ class CoSimulation:
     # -- order --------------------------------------------------------------------------
     def step_order(self) -> list[str]:
         """Gauss-Seidel order from the connections (see the module docstring)."""
-        before = {n: set() for n in self.components}  # n must step after the names in before[n]
+        before: dict[str, set[str]] = {n: set() for n in self.components}  # n must step after the names in before[n]
         for sc, sv, dc, _ in self.connections:
             if sc == dc:
                 continue
@@ -354,7 +355,8 @@ class CoSimulation:
                 before[dc].add(sc)
             else:
                 before[sc].add(dc)
-        order, done = [], set()
+        order: list[str] = []
+        done: set[str] = set()
         while len(order) < len(before):
             ready = sorted(n for n in before if n not in done and before[n] <= done)
             if not ready:
@@ -421,6 +423,7 @@ class CoSimulation:
         plan = []
         for name in order:
             comp = self.components[name]
+            assert comp.slave is not None  # instantiated by run()
             outs = [(v, s) for (c, v), s in slots.items() if c == name]
             first = outs[0][1] if outs else 0
             out_vrs = (u32 * len(outs))(*[comp.variables[v].valueReference for v, _ in outs])
@@ -467,7 +470,7 @@ class CoSimulation:
         except KeyboardInterrupt as exc:
             # Interrupted (Ctrl-C, or a signal handler raising a KeyboardInterrupt): the
             # steps completed so far, for the caller to report and write.
-            exc.partial = self._result(order, pre[:done], post[:done], slots, h, t0)
+            exc.partial = self._result(order, pre[:done], post[:done], slots, h, t0)  # type: ignore[attr-defined]  # for the CLI
             raise
         return self._result(order, pre, post, slots, h, t0)
 
@@ -488,6 +491,7 @@ class CoSimulation:
     def _functions(self, comp: _Component):
         """fmi2SetReal, fmi2DoStep and fmi2GetReal of a component as the loop calls them:
         the raw ctypes functions (an override point for instrumentation)."""
+        assert comp.slave is not None  # instantiated
         dll = comp.slave.dll
         return dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal
 

@@ -31,7 +31,7 @@ def build_ssp(path, law: str, fmu_dir=FMU_DIR) -> Path:
     ``CONTROLLER_FMU_OF[name of path]`` if there is one, else the law's pythonfmu FMU."""
     fmu_dir = Path(fmu_dir)
     q0 = SinusoidTrajectory().sample(0.0)[0]
-    params = {
+    params: dict[str, dict] = {
         "trajectory": {"kind": 1},
         "controller": {"period": STEP},
         "plant": {**{f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)},

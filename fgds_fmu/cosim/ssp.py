@@ -86,6 +86,7 @@ def system_description(name: str, components: list[SspComponent], connections, s
                 _ssv_value(SubElement(params, "ssv:Parameter", {"name": pname}), value)
     wires = SubElement(system, "ssd:Connections") if connections else None
     for se, sc, ee, ec in connections:
+        assert wires is not None  # made above when there are connections
         SubElement(wires, "ssd:Connection", {"startElement": se, "startConnector": sc,
                                              "endElement": ee, "endConnector": ec})
     # The machine-readable step (module docstring): TSystem's Annotations come last.
@@ -163,8 +164,8 @@ def _experiment(ssd_path: Path) -> tuple[float | None, float | None]:
     step = None
     for note in root.findall("ssd:System/ssd:Annotations/ssc:Annotation", NS):
         master = note.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", NS)
-        if note.get("type") == OMS_ANNOTATION_TYPE and master is not None and master.get("stepSize") is not None:
-            step = float(master.get("stepSize"))
+        if note.get("type") == OMS_ANNOTATION_TYPE and master is not None and (size := master.get("stepSize")) is not None:
+            step = float(size)
     return (float(stop) if stop is not None else None), step
 
 
