@@ -244,10 +244,10 @@ def read_model_config(model_dir: str | os.PathLike) -> ModelConfig:
         output, _, inputs = item.partition(":")
         feedthrough[output.strip()] = tuple(i.strip() for i in inputs.split(","))
     by_name = {v.name: v for v in variables}
-    for output, inputs in feedthrough.items():
+    for output, needs in feedthrough.items():
         if by_name.get(output) is None or by_name[output].causality != "output" or any(
-                by_name.get(i) is None or by_name[i].causality != "input" for i in inputs):
-            raise ValueError(f"{path}: MODEL_FEEDTHROUGH entry {output}: {inputs} does not map an output to inputs")
+                by_name.get(i) is None or by_name[i].causality != "input" for i in needs):
+            raise ValueError(f"{path}: MODEL_FEEDTHROUGH entry {output}: {needs} does not map an output to inputs")
     variable_step = defines.get("CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE", "1")
     if variable_step not in ("0", "1"):
         raise ValueError(f"{path}: CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE must be 0 or 1, got {variable_step}")
@@ -312,6 +312,8 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
         if v.max is not None:
             typed["max"] = v.max
         if attrs.get("initial") != "calculated":
+            if v.start is None:
+                raise ValueError(f"{config.identifier}: variable {v.name} needs a start value, not NOMIN/NOMAX")
             typed["start"] = v.start
         ET.SubElement(sv, v.type, typed)
     index = {v.name: v.value_reference + 1 for v in config.variables}  # 1-based ScalarVariable index

@@ -59,12 +59,13 @@ def _documentation(model_description: bytes, law: str) -> bytes:
 
     root = ET.fromstring(model_description)
     rows = []
-    for sv in root.find("ModelVariables"):
+    for sv in root.iterfind("ModelVariables/*"):
         real = sv.find("Real")
+        assert real is not None  # the controller FMU's variables are all Real
         rows.append((sv.get("name"), sv.get("causality", "local"), sv.get("variability", "continuous"),
                      real.get("unit", ""), real.get("start", ""), sv.get("description", "")))
     return documentation_html(
-        MODEL_NAMES[law], root.get("description"), rows,
+        MODEL_NAMES[law], root.get("description", ""), rows,
         "<p>Needs a Python host (fmpy, ECOS, libcosimpy) with numpy and pin (pinocchio) installed; "
         "non-Python hosts: see the fgds-fmu README, section 'Loading the FMUs'.</p>\n")
 
@@ -77,8 +78,8 @@ def build_controller_fmu(law: str, out_dir) -> Path:
         raise ValueError(f"unknown controller law {law!r}; choose one of {', '.join(MODEL_NAMES)}") from None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="fgds_ctlfmu_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="fgds_ctlfmu_") as tmp_name:
+        tmp = Path(tmp_name)
         script_dir = tmp / "script"
         script_dir.mkdir()
         script = script_dir / f"{law}_controller_fmu.py"

@@ -65,7 +65,7 @@ OUTPUTS = {
 }
 OUTPUTS_OF = {"fgds": ("tau", "K1", "K2", "S1", "S2"), "ctm": ("tau",), "pid": ("tau",)}
 #: Units of the controller parameters (per element when a tuple).
-PARAM_UNITS = {
+PARAM_UNITS: dict[str | tuple[str, str], str | tuple[str, ...]] = {
     "period": "s", "tau2": "s", "epsilon": "", "sigma": "", "tool_offset": "m",
     "k1_min": ("1/s",) * 3, "k1_max": ("1/s",) * 3, "s1_scale": JOINT, "ds1_scale": JOINT_RATE,
     ("ctm", "kp"): ("1/s2",) * 3, ("ctm", "kd"): ("1/s",) * 3,
@@ -89,7 +89,10 @@ DESCRIPTIONS = {
 
 def _param_unit(law: str, name: str, index: int | None) -> str:
     unit = PARAM_UNITS.get((law, name), PARAM_UNITS.get(name, ""))
-    return unit[index] if isinstance(unit, tuple) else unit
+    if isinstance(unit, tuple):
+        assert index is not None, f"{law} parameter {name}: a unit per joint for one value"
+        return unit[index]
+    return unit
 
 
 _LOGGER_TYPE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
@@ -339,6 +342,7 @@ class ControllerSlave(Fmi2Slave):
         if n:
             try:
                 i, ctl = self._in, self._controller
+                assert ctl is not None  # built by fmi2ExitInitializationMode, else _error is set
                 for _ in range(n):  # zero-order hold: every sample sees the inputs set at t
                     tau = ctl.step(i["q"], i["qd"], i["q_ref"], i["qd_ref"], i["qdd_ref"], i["F_e"])
                 tau = tau.tolist()

@@ -31,7 +31,8 @@ def version() -> str:
 def license_id() -> str:
     """The package's SPDX license identifier (pyproject.toml's ``license``)."""
     meta = metadata.metadata(DISTRIBUTION)
-    return meta.get("License-Expression") or meta["License"]
+    expression = (meta.get_all("License-Expression") or [None])[0]  # PackageMetadata: no .get()
+    return expression or meta["License"]
 
 
 def copyright_notice() -> str:
@@ -80,7 +81,7 @@ def icon_png(kind: str) -> bytes:
             x = (px + 0.5) / n
             border = min(x, y, 1 - x, 1 - y)
             if border < 0.06:
-                rgb = frame
+                rgb: tuple[int, ...] = frame
             else:
                 d = min(_distance(x, y, a, b) for a, b in segments)
                 cover = max(0.0, min(1.0, (half_width - d) * n + 0.5))
