@@ -102,7 +102,7 @@ def _per_joint(text: str) -> tuple[float, float, float]:
     if len(parts) not in (1, 3):
         raise argparse.ArgumentTypeError(f"expected one value or three comma-separated values, got {text!r}")
     values = tuple(_positive_float(p) for p in parts)
-    return values * 3 if len(values) == 1 else values
+    return (values[0],) * 3 if len(values) == 1 else (values[0], values[1], values[2])
 
 
 def check_output_file(path, option: str) -> None:

@@ -13,7 +13,7 @@ from .sim import SimResult  # noqa: E402
 def plot_run(result: SimResult, path, title: str | None = None) -> None:
     """Write a 5-row figure (PNG/PDF/SVG by suffix) of ``result`` to ``path``."""
     t = result.data["time"]
-    has_k1 = "K1[1]" in result.data.dtype.names
+    has_k1 = "K1[1]" in (result.data.dtype.names or ())
     rows = 5 if has_k1 else 4
     fig, axes = plt.subplots(rows, 3, figsize=(13, 2.4 * rows), sharex=True, constrained_layout=True)
     q, qr = result.joint("q"), result.joint("q_ref")

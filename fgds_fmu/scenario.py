@@ -12,6 +12,7 @@ parameters with defaults:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ class Scenario:
     duration: float = 10.0  # s
     period: float = 1e-3  # s
     plant: PlantParams = field(default_factory=PlantParams)
-    trajectory: object = field(default_factory=SinusoidTrajectory)
+    trajectory: Any = field(default_factory=SinusoidTrajectory)  # anything with sample(t)
 
     def run(self, controller: str) -> SimResult:
         """One closed-loop run of the named controller ('fgds', 'ctm', 'pid')."""

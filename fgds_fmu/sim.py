@@ -70,6 +70,7 @@ class SimResult:
     def write_csv(self, path) -> None:
         """CSV with a header row ``name [unit]``, full float precision."""
         names = self.data.dtype.names
+        assert names is not None  # a structured array
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow([f"{n} [{self.units[n]}]" for n in names])
@@ -124,11 +125,11 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
         size = np.size(val)
         diag_names.append((key, size))
         cols += [f"{key}[{i + 1}]" for i in range(size)] if size > 1 else [key]
-    rows = []
+    rows: list[list] = []
     try:
         _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names, rows)
     except KeyboardInterrupt as exc:
-        exc.partial = _result(rows, cols, controller, plant, period)
+        exc.partial = _result(rows, cols, controller, plant, period)  # type: ignore[attr-defined]  # for the CLI
         raise
     return _result(rows, cols, controller, plant, period)
 
