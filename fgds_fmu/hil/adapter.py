@@ -38,7 +38,7 @@ import enum
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence, cast
 
 import numpy as np
 
@@ -46,6 +46,10 @@ from .io_config import EncoderUnwrapper, PsmIoConfig, load_io_config
 from .link import AxisRequest, BoardRequest, Reading, protocol_of
 from .timing import RoundTripMeter
 from .transport import Transport
+
+if TYPE_CHECKING:
+    from .can_links import CanHostLink
+    from .eth_links import EthHostLink
 
 #: dVRK p_measured_setpoint_tolerance of the PSM joints 1-3 (jhu-dvrk/sawIntuitiveResearchKit
 #: share/pid/sawControllersPID-PSM.json).
@@ -131,6 +135,7 @@ class ControllerAdapter:
                              f"got {tracking_tolerance!r}")
         protocol = protocol or protocol_of(transport)
         channels = tuple(a.channel for a in self.io.actuators)
+        self._link: CanHostLink | EthHostLink
         if protocol == "can":
             from .can_links import CanHostLink
             self._link = CanHostLink(self.io.board_id, channels)
@@ -192,8 +197,10 @@ class ControllerAdapter:
         """
         if self.protocol != "eth":
             raise ValueError("discover() is for the Ethernet link")
+        from .eth_links import EthHostLink
         from .fpga import ETH_STATUS_V3, QLA1
         link, board = self._link, self.io.board_id
+        assert isinstance(link, EthHostLink)  # protocol "eth"
         if assign_ip is not None:
             self.transport.send(link.ip_assignment(assign_ip))
             if pump is None:
@@ -251,7 +258,7 @@ class ControllerAdapter:
                 if frame is None:
                     return None
             if frame is not None:
-                answer = self._link.quadlet_answer(frame, tl)
+                answer = cast("EthHostLink", self._link).quadlet_answer(frame, tl)  # discover(): eth
                 if answer is not None:
                     return answer
         return None
@@ -381,6 +388,7 @@ class ControllerAdapter:
             if sample is not None and not (sample.amp_enabled_mask & self._joint_mask()):
                 self._confirmed_off = True
             return
+        assert self._last_fresh is not None and self._since is not None  # set by control()
         if now - self._last_fresh > self._feedback_timeout:
             self.disable(f"feedback lost: no complete sample for "
                          f"{(now - self._last_fresh) * 1e3:.1f} ms")
@@ -430,6 +438,7 @@ class ControllerAdapter:
         enable: list = [None] * len(self._dac)
         if self.state is AdapterState.ENABLING:
             status = sample if sample is not None else self.last_reading
+            assert status is not None  # only after a measurement (_have_measurement)
             if not (status.power and status.mv_good):
                 # Power first; the enables only once STATUS shows it (as sawRobotIO1394
                 # does): the firmware drops an enable that arrives before power

@@ -48,7 +48,7 @@ import collections
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence, cast
 
 from .io_config import (
     ADC_DAC_MAX,
@@ -72,6 +72,10 @@ from .link import (
 from .plants import make_plant
 from .timing import RoundTripMeter
 from .transport import Transport
+
+if TYPE_CHECKING:
+    from .can_links import CanAmpLink
+    from .fpga import FpgaLink
 
 #: Longest plant step (s): the plant's own sub-steps are sized for 1 ms control periods.
 MAX_PLANT_STEP_S = 1e-3
@@ -196,6 +200,7 @@ class EmulatedAmplifier:
             raise ValueError(f"mv_good_delay must be >= 0 s, got {mv_good_delay!r}")
         protocol = protocol or protocol_of(transport)
         idle = tuple(getattr(self.io, "idle_actuators", ()))
+        self._link: CanAmpLink | FpgaLink
         if protocol == "can":
             from .can_links import CanAmpLink
             channels = tuple(a.channel for a in self.io.actuators)
@@ -235,9 +240,9 @@ class EmulatedAmplifier:
         for board_id in sorted({self.io.board_id, *(b for b, _ in idle)}):
             chans = {}
             for ch in CHANNELS:
-                joint, act = placed.get((board_id, ch), (None, None))
-                zero = round(act.current_to_bits.offset) if act else _NOMINAL_ZERO_BITS
-                chans[ch] = _Channel(act, joint, zero, setpoint=zero)
+                joint, actuator = placed.get((board_id, ch), (None, None))
+                zero = round(actuator.current_to_bits.offset) if actuator else _NOMINAL_ZERO_BITS
+                chans[ch] = _Channel(actuator, joint, zero, setpoint=zero)
             self._boards[board_id] = _Board(board_id, chans, self.io.watchdog_ticks)
         self._primary = self._boards[self.io.board_id]
         self._channels = self._primary.channels
@@ -394,17 +399,16 @@ class EmulatedAmplifier:
             self._integrate_to(now)
         written: set[int] = set()
         for request in requests:
-            kind = type(request)
-            if kind is ReadRequest:
+            if type(request) is ReadRequest:
                 self._respond(request)
                 continue
             b = self._board(request.board)
             written.add(b.board_id)
-            if kind is AxisRequest:
+            if type(request) is AxisRequest:
                 self._apply_axis(b, request)
-            elif kind is BoardRequest:
+            elif type(request) is BoardRequest:
                 self._apply_board(b, request)
-            elif kind is PreloadRequest:
+            elif type(request) is PreloadRequest:
                 c = b.channels[request.channel]
                 c.encoder_offset += request.counts - self._encoder_counts(c)
         for board_id in written:
@@ -558,6 +562,7 @@ class EmulatedAmplifier:
         for j, c in enumerate(self._joint_channels):
             on = self._amp_on(b, c, t0)
             if on:
+                assert c.actuator is not None  # a joint's channel has its actuator
                 effort[j] = c.actuator.current_to_effort(c.current)
             if self._brakes[j] and not on:
                 if self._hold[j] is None:
@@ -635,14 +640,14 @@ class EmulatedAmplifier:
     def _push(self) -> None:
         if not self._link.pushes_feedback:
             return
-        for frame in self._link.feedback(self._reading()):
+        for frame in cast("CanAmpLink", self._link).feedback(self._reading()):  # the pushing link
             self.transport.send(frame)
         self.counters.samples_sent += 1
         if self._meter is not None:
             self._meter.opened(self._clock())
 
     def _respond(self, request: ReadRequest) -> None:
-        packets = self._link.response(self, request)
+        packets = cast("FpgaLink", self._link).response(self, request)  # reads: Ethernet only
         for packet in packets:
             self.transport.send(packet)
         if packets:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import enum
 import operator
-from typing import Literal, NamedTuple, Union
+from typing import Any, Callable, Literal, NamedTuple, Union
 
 from .crc import CRC8_INIT, CRC8_XOROUT, crc8_update
 
@@ -365,7 +365,7 @@ def _unpack_adc(v: int, channel: int, seq: int, fid: int) -> AdcFeedback:
                        bool(v >> 45 & 1), seq)
 
 
-_CODERS = {
+_CODERS: dict[type, tuple[Callable[[Any], int], Callable[[int, int, int, int], Message]]] = {
     BoardControl: (_pack_board_control, _unpack_board_control),
     ChannelCommand: (_pack_command, _unpack_command),
     Status: (_pack_status, _unpack_status),
@@ -413,8 +413,8 @@ class _Compiled(NamedTuple):
     spec: MessageSpec
     arbitration_id: int
     crc_state: int             # CRC register after the 2 ID bytes
-    pack: object
-    unpack: object
+    pack: Callable[[Any], int]                          # message -> field bits
+    unpack: Callable[[int, int, int, int], Message]     # (bits, channel, seq, id) -> message
     consts: int                # board ID / channel count bits, pre-shifted
     const_mask: int
     reserved_mask: int

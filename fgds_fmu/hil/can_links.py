@@ -14,6 +14,8 @@ two sampling instants into one measurement.
 """
 from __future__ import annotations
 
+from typing import Any
+
 from .can_codec import (
     MESSAGES,
     AdcFeedback,
@@ -99,6 +101,7 @@ class CanAmpLink:
             frames.append(encode(AdcFeedback(ch, c.pot, c.current, False, c.safety_amp_disable,
                                              False, c.current_limited, False, ControlMode.CURRENT,
                                              c.enable_request, c.amp_status, seq)))
+        assert reading.clock is not None  # the amplifier's own sample
         ticks = round(reading.clock * SYSCLK_HZ) % _TICKS_MOD
         frames.append(encode(Timestamp(ticks, seq)))
         enabled = reading.amp_enabled_mask
@@ -126,7 +129,7 @@ class CanHostLink:
         self._board_id = _spec_id(board_id, BoardControl)
         self._cmd_ids = {ch: _spec_id(board_id, ChannelCommand, ch) for ch in range(1, 5)}
         self._counters = LinkCounters()
-        self._latest: dict[int, object] = {}
+        self._latest: dict[int, Any] = {}  # frame ID → its newest message (type by ID)
         self._taken: int | None = None        # SEQ of the last sample handed out
         self._ticks: int | None = None        # last TIMESTAMP, to unwrap the clock
         self._clock = 0.0
@@ -165,8 +168,8 @@ class CanHostLink:
         if status is None or status.seq == self._taken:
             return None
         seq = status.seq
-        encs = [latest.get(self._enc_ids[ch]) for ch in self.channels]
-        adcs = [latest.get(self._adc_ids[ch]) for ch in self.channels]
+        encs: list[Any] = [latest.get(self._enc_ids[ch]) for ch in self.channels]
+        adcs: list[Any] = [latest.get(self._adc_ids[ch]) for ch in self.channels]
         if any(e is None or e.seq != seq for e in encs) or any(a is None for a in adcs):
             return None
         self._taken = seq

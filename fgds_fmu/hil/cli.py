@@ -18,6 +18,7 @@ import argparse
 import json
 import sys
 import threading
+from typing import Any
 
 from ..errors import UsageError
 
@@ -57,7 +58,7 @@ def _tolerance(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"not three numbers: {text!r}") from None
     if len(values) != 3 or not all(0 < v < float("inf") for v in values):
         raise argparse.ArgumentTypeError(f"need three finite numbers > 0, got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def _positive_float(text: str) -> float:
@@ -284,7 +285,8 @@ def cmd_amp(args) -> int:
     amplifier = open_amplifier(args.transport, channel=args.channel, ip=args.ip,
                                port=args.port, plant=args.plant, amplifier_options=options,
                                broadcast=not args.no_broadcast, capture=args.capture)
-    transport = amplifier.transport
+    # eth: an FpgaUdpTransport, or a PacketCapture passing its attributes on (addresses, ...)
+    transport: Any = amplifier.transport
     if amplifier.protocol == "eth":
         where = ", ".join(f"{'board ' + str(k) if isinstance(k, int) else k} {a[0]}:{a[1]}"
                           for k, a in transport.addresses.items())
@@ -371,6 +373,8 @@ def cmd_adapter(args) -> int:
         except ValueError:
             adapter.transport.close()
             raise
+        from .transport import UdpTransport
+        assert isinstance(adapter.transport, UdpTransport)  # eth: UDP
         peer = adapter.transport.peer
         print(f"fgds adapter: board {found['board']} at {peer[0]}:{peer[1]}: QLA1, firmware "
               f"Rev {found['firmware_version']}, FPGA V3, bus generation "
@@ -388,7 +392,7 @@ def cmd_adapter(args) -> int:
     finally:
         adapter.transport.close()
     rms = np.sqrt(np.mean(np.square(errors), axis=0)).tolist() if errors else None
-    summary = {"state": adapter.state.value, "reason": adapter.reason,
+    summary: dict[str, Any] = {"state": adapter.state.value, "reason": adapter.reason,
                "rms_joint_error_measured": rms, "adapter": adapter.counters_dict(),
                "timing": {**stats, "latency": meter.stats() if meter else None}}
     # The run ends with the adapter's own power-off; any other disable, or no sample at

@@ -453,9 +453,10 @@ class QlaEthCodec:
                 raise ValueError(f"real-time read value out of range: {exc}") from None
         quadlets = [0] * self.layout.read_quadlets
         scalars, per_channel = self._read_order
-        for index, value in zip(scalars, data[:len(scalars)]):
+        fields: tuple[Any, ...] = data      # the scalar quadlets, then the per-channel 4-tuples
+        for index, value in zip(scalars, fields[:len(scalars)]):
             quadlets[index] = value
-        for indices, values in zip(per_channel, data[len(scalars):]):
+        for indices, values in zip(per_channel, fields[len(scalars):]):
             if len(values) != NUM_CHANNELS:
                 raise ValueError(f"per-channel quadlets need {NUM_CHANNELS} values, got {values!r}")
             for index, value in zip(indices, values):
@@ -621,7 +622,7 @@ class QlaEthCodec:
                                                f"{self._dac.get(word, 'CONTROL_MODE')}")
         control = quadlets[self._write_control_index]
         self._check_strict(self._board, control, "BOARD_CONTROL")
-        return BlockWrite(tl, dac, control, no_forward)  # type: ignore[arg-type]
+        return BlockWrite(tl, dac, control, no_forward)
 
     def decode_response(self, packet: bytes | bytearray, *,
                         strict: bool = False) -> BlockReadResponse:

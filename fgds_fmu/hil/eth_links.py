@@ -9,7 +9,7 @@ pairs so that packing a block costs shifts and ORs only.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from . import fw_packet as fw
 from .fw_packet import ToAll, ToSubnet
@@ -46,6 +46,9 @@ class _Bits:
         for name, f in layout.registers[register].fields.items():
             setattr(self, name, (f.low, f.mask))
 
+    if TYPE_CHECKING:  # the fields are the layout's, set above
+        def __getattr__(self, name: str) -> tuple[int, int]: ...
+
 
 def _get(word: int, field: tuple[int, int]) -> int:
     return (word >> field[0]) & field[1]
@@ -57,6 +60,20 @@ def _put(value: int, field: tuple[int, int]) -> int:
 
 class _Registers:
     """The registers both sides pack or unpack."""
+
+    STATUS: _Bits
+    DIGIN: _Bits
+    ADC: _Bits
+    ENC_POSITION: _Bits
+    ENC_PERIOD: _Bits
+    ENC_QTR: _Bits
+    RUN_COUNTER: _Bits
+    MOTOR_STATUS: _Bits
+    DAC_COMMAND: _Bits
+    BOARD_CONTROL: _Bits
+    STATUS_WRITE: _Bits
+    WATCHDOG: _Bits
+    ENC_PRELOAD: _Bits
 
     def __init__(self, layout: EthLayout) -> None:
         for name in ("STATUS", "DIGIN", "ADC", "ENC_POSITION", "ENC_PERIOD", "ENC_QTR",
@@ -72,6 +89,7 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
     ``last_read`` is the clock of the previous block read (None: none yet): TIMESTAMP is the
     sysclk ticks since then, less one (the counter clears on read and the host adds 1).
     """
+    assert reading.clock is not None  # the amplifier's own sample
     elapsed = reading.clock - (0.0 if last_read is None else last_read)
     timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
     enabled, safety = reading.amp_enabled_mask, reading.safety_mask
@@ -107,6 +125,7 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
         period.append(ticks << per_s | direction << dir_s | overflow << pov_s)
         # Constant velocity over the last cycle: each quarter took a quarter period.
         qtr.append((ticks >> 2) << qtr_s | direction << qdir_s | overflow << qov_s)
+        assert c.since_edge_s is not None and c.setpoint is not None  # the amplifier's sample
         since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
         run.append(round(since) << run_s if since <= ENCODER_PERIOD_MAX
                    else ENCODER_PERIOD_MAX << run_s | run_ov)
@@ -114,8 +133,10 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
         # no firmware bit, so it is not reported here.
         mstat.append(c.amp_status << on_s | c.enable_request << req_s | 1 << cc_s
                      | c.safety_amp_disable << saf_s | c.setpoint << set_s)
-    return RealtimeRead(timestamp, status, digin, temperature, tuple(adc), tuple(pos),
-                        tuple(period), tuple(qtr), tuple(qtr), tuple(run), tuple(mstat))
+    # 4-tuples, one quadlet per channel (the checker cannot count the lists)
+    per_channel: tuple[Any, ...] = (tuple(adc), tuple(pos), tuple(period), tuple(qtr), tuple(qtr),
+                                    tuple(run), tuple(mstat))
+    return RealtimeRead(timestamp, status, digin, temperature, *per_channel)
 
 
 #: The host library's three protocols (BasePort::ParseProtocol short names): sequential

@@ -203,7 +203,7 @@ class _Impairment:
         if not ready:
             return []
         self._held = [h for h in self._held if h not in ready]
-        ready.sort(key=lambda h: h.release_time)
+        ready.sort(key=lambda h: h.release_time or 0.0)  # never None here (filtered above)
         return self._deliver([f for h in ready for f in h.frames], now)
 
     def flush(self, now: float) -> list:
@@ -266,7 +266,7 @@ class FaultInjector(Transport[F]):
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise TypeError(f"seed must be an int, not {type(seed).__name__}")
         self.spec = FaultSpec.parse(spec) if isinstance(spec, str) else spec
-        self.inner = inner
+        self.inner: Transport[F] = inner
         self._wall_clock = now is None
         if now is None:
             start = time.monotonic()
@@ -325,6 +325,7 @@ class FaultInjector(Transport[F]):
     def _recv_impaired(self, timeout: float | None) -> F | None:
         deadline = _deadline(timeout)
         rx = self._rx
+        assert rx is not None  # recv() comes here with a recv path only
         while True:
             now = self._now()
             self._ready.extend(rx.due(now))

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import collections
 import struct
-from typing import Iterable, NamedTuple
+from typing import Iterable, NamedTuple, cast
 
 from . import fw_packet as fw
 from .eth_codec import PacketError, QlaEthCodec
@@ -204,6 +204,7 @@ class FpgaLink:
 
     def _quadlet_write(self, b: int, req: fw.FwRequest) -> list[Request]:
         regs, value, address = self.boards[b], req.data, req.address & 0xFFFF
+        assert value is not None  # a quadlet write carries its value (fw.decode_request)
         refresh = BoardRequest(board=b)      # any register write refreshes the watchdog
         space, channel, offset = address >> 12, (address >> 4) & 0xFF, address & 0xF
         r = self._r
@@ -332,6 +333,7 @@ class FpgaLink:
     def response(self, amp, request: ReadRequest) -> list[bytes]:
         """Packets answering ``request``; ``amp`` is the core (readings, watchdog)."""
         b, what = request.board, request.packet
+        assert b is not None  # every read is addressed to a board (accept)
         if type(what) is _HubTask:
             kind, req = what
             if kind == "sample":
@@ -339,11 +341,12 @@ class FpgaLink:
                 return []
             return [self._reply(req, self.boards[b], block=self._hub_memory(),
                                 q2=HUB_MEMORY_ADDRESS)]
-        req = what
+        req = cast(fw.FwRequest, what)  # the packet of a read is its request, or a _HubTask
         regs = self.boards[b]
         if req.tcode == fw.QREAD:
             return [self._reply(req, regs, data=self.read_register(amp, b, req.address))]
         address, length = req.address & 0xFFFF, req.length
+        assert length is not None  # a block read carries its length (fw.decode_request)
         if address == 0 and length == 4 * _RT_READ_QUADLETS:
             return [self._reply(req, regs, block=self._rt_block(amp, b))]
         if address == HUB_MEMORY_ADDRESS:

@@ -131,7 +131,7 @@ class FpgaUdpTransport(Transport[bytes]):
         self._check_open()
         if self._last_source is None:
             return
-        node = (frame[5] & 0x3F) if len(frame) >= 8 else None
+        node = (frame[5] & 0x3F) if len(frame) >= 8 else -1  # -1: no node, the reply socket
         sock = self._by_node.get(node, self._reply_sock)
         sock.sendto(frame, self._last_source)
         self.counters.sent += 1

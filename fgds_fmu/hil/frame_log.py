@@ -127,7 +127,7 @@ class LoggedTransport(Transport[CanFrame]):
         super().__init__()
         self.inner = inner
         self._owns_log = not isinstance(log, FrameLog)
-        self.log = FrameLog(log) if self._owns_log else log  # type: ignore[arg-type]
+        self.log = log if isinstance(log, FrameLog) else FrameLog(log)
 
     def send(self, frame: CanFrame) -> None:
         self._check_open()

@@ -331,7 +331,7 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
         interrupted = "SIGTERM" if type(exc).__name__ == "Terminated" else "SIGINT"
     finally:
         heap.__exit__(None, None, None)
-    jitter = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
+    jitter: np.ndarray | list[float] = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
     stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter),
              "interrupted": interrupted}
     if schedule is not None:

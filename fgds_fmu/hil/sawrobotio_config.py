@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import AbstractSet, Any
 
 from .io_config import (
     ADC_DAC_MAX,
@@ -104,7 +104,7 @@ def sawrobotio_config_from_document(doc: Any, where: str, *,
 
 # --- generic readers -------------------------------------------------------------------
 
-def _object(obj: Any, where: str, required: set[str] = frozenset()) -> dict[str, Any]:
+def _object(obj: Any, where: str, required: AbstractSet[str] = frozenset()) -> dict[str, Any]:
     """``obj`` must be an object holding ``required``; other keys are ignored (as upstream)."""
     if not isinstance(obj, dict):
         raise ValueError(f"{where}: expected an object, got {type(obj).__name__}")
@@ -186,6 +186,7 @@ class _Robot:
                 raise ValueError(f"{where}.{key}: {count}, but the file lists {len(items)}")
         tolerances = self._tolerances(len(entries))
 
+        used: dict[tuple[int, int], str]
         actuators, idle, used = [], [], {}
         joint_board = -1
         for i, entry in enumerate(entries):

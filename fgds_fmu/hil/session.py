@@ -111,11 +111,13 @@ class HilSession:
         """Run ``duration`` s (lock-step: simulated; real time: wall clock); once per
         session, since the amplifier powers on only once."""
         if self.mode == "lockstep":
+            assert isinstance(self.clock, SimClock)  # the lock-step session's clock
             run = run_lockstep(self.amplifier, self.adapter, duration, self.period,
                                self.clock, hook, discover=self.discover)
         else:
             if hook is not None:
                 raise ValueError("hooks exist in lock-step mode only")
+            assert isinstance(self.clock, WallClock)  # the real-time session's clock
             run = run_realtime(self.amplifier, self.adapter, duration, self.period,
                                self.clock, self.amp_meter, self.adapter_meter,
                                discover=self.discover)
@@ -165,7 +167,8 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
     if unknown:
         raise UsageError(f"faults: unknown directions {sorted(unknown)}; use to_amplifier "
                          f"and to_adapter")
-    specs = {k: FaultSpec.parse(v) if isinstance(v, str) else v for k, v in specs.items()}
+    parsed: dict[str, FaultSpec] = {k: FaultSpec.parse(v) if isinstance(v, str) else v
+                                    for k, v in specs.items()}
     period = 1.0 / rate
     ctl = make_controller(controller, period=period)
     trajectory = trajectory if trajectory is not None else SinusoidTrajectory()
@@ -182,7 +185,7 @@ def open_session(transport: str = "virtual", *, channel=None, mode: str = "locks
             host = LoggedTransport(host, log)
             closables.append(host)
         injectors = {}
-        to_amp, to_host = specs.get("to_amplifier"), specs.get("to_adapter")
+        to_amp, to_host = parsed.get("to_amplifier"), parsed.get("to_adapter")
         if to_amp is not None and to_amp != FaultSpec():
             host = injectors["to_amplifier"] = FaultInjector(host, to_amp, seed=seed, now=clock)
         if to_host is not None and to_host != FaultSpec():
@@ -230,7 +233,7 @@ def _transport_pair(transport: str, channel, io: PsmIoConfig,
         port = _free_udp_port(board_address("127.0.0.1", board))
         amp = fpga_transport(io, "127.0.0.1", {}, port=port, broadcast=broadcast)
         try:
-            host = udp_transport((board_address("127.0.0.1", board), port), ("127.0.0.1", 0),
+            host: Transport = udp_transport((board_address("127.0.0.1", board), port), ("127.0.0.1", 0),
                                  "adapter")
         except Exception:
             amp.close()
@@ -300,7 +303,7 @@ def open_amplifier(transport: str, *, channel=None, ip: str | None = None,
 
 
 def open_adapter(transport: str, *, channel=None, bind: str | None = None,
-                 peer: str | None = None, ip: str | None = None, controller: str = "fgds",
+                 peer: str | tuple[str, int] | None = None, ip: str | None = None, controller: str = "fgds",
                  rate: float = 1000.0, meter: RoundTripMeter | None = None,
                  io_config: PsmIoConfig | None = None, eth_protocol: str = "srw",
                  strict_crc: bool = False) -> ControllerAdapter:
@@ -324,7 +327,7 @@ def open_adapter(transport: str, *, channel=None, bind: str | None = None,
             except ValueError:
                 raise UsageError(f"--ip {ip!r} is not an IPv4 address") from None
         address = parse_address(bind, "--bind") if bind is not None else ("127.0.0.1", 0)
-        link = udp_transport(peer, address, "adapter")
+        link: Transport = udp_transport(peer, address, "adapter")
     else:
         link = can_transport(transport, channel)
     try:

@@ -143,7 +143,8 @@ class UdpTransport(Transport[bytes]):
         super().__init__()
         host, port = peer
         # Resolve once so that received source addresses compare as (ip, port).
-        self._peer = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4][:2]
+        ip, resolved = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)[0][4][:2]
+        self._peer = (str(ip), int(resolved))  # AF_INET: (str, int) already
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind(bind)
