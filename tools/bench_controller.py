@@ -62,8 +62,10 @@ def main() -> None:
     args = ap.parse_args()
 
     from fgds_fmu.control import make_controller
+    from fgds_fmu.control.dynamic_surface import FGDSController
 
     ctl = make_controller("fgds")
+    assert isinstance(ctl, FGDSController)
     rng = np.random.default_rng(0)
     # A fresh input every call, as in a control loop: states near a reference, errors of
     # the size the fuzzy scales expect.

@@ -73,7 +73,7 @@ def wall(fn, *args) -> float:
 def bench_system(ssp: Path, stop: float, reps: int) -> dict:
     """name → {"full": [s], "one": [s]} or {"error": message}."""
     n = int(round(stop / STEP))
-    out = {}
+    out: dict[str, dict] = {}
     for name, run in RUNNERS.items():
         try:
             run(ssp, 0.05, STEP)  # warm-up, not timed
@@ -112,7 +112,7 @@ def report_system(label: str, times: dict, stop: float) -> dict:
     verdict = "met" if ours >= RTF_TARGET else "MISSED"
     print(f"  our master: {ours:.1f}x real time (best) -- target >= {RTF_TARGET:g}x: {verdict}")
     if others:
-        fastest = max(others, key=others.get)
+        fastest = max(others, key=lambda k: others[k])
         ratio = ours / others[fastest]
         verdict = "met" if ratio >= RATIO_TARGET else "MISSED"
         print(f"  our master / fastest other ({fastest}): {ratio:.2f}x -- target >= {RATIO_TARGET:g}x: {verdict}")
@@ -199,6 +199,7 @@ def report_breakdown(ssp: Path, stop: float, reps: int, python_controller: bool,
     runs = []
     for _ in range(reps):
         sim = TimedCoSimulation.from_ssp(ssp)
+        assert isinstance(sim, TimedCoSimulation)  # from_ssp is typed as returning the base class
         result = sim.run(stop, STEP)
         runs.append((sim.loop_ns, sim, result))
     loop_ns, sim, result = min(runs, key=lambda r: r[0])

@@ -38,6 +38,7 @@ def _amp(seconds: float, rt_priority: int | None) -> subprocess.Popen:
         command += ["--rt-priority", str(rt_priority)]
     amp = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                            text=True, cwd=ROOT)
+    assert amp.stdout is not None  # stdout=PIPE
     banner = amp.stdout.readline()
     if not banner.startswith("fgds amp: emulated FPGA/QLA"):
         amp.kill()

@@ -30,6 +30,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -51,6 +52,7 @@ def realtime(transport: str, rate: float, duration: float) -> dict:
     with open_session(transport, mode="realtime", rate=rate, plant="fmu") as s:
         run = s.run(duration)
     t = run.timing
+    assert t is not None  # a real-time run's
     return {"transport": transport, "rate_hz": rate, "cycles": t["cycles"],
             "overrun_percent": t["overrun_percent"], "overruns": t["overruns"],
             "clock_owner": t["clock_owner"], "jitter": t["period_jitter"],
@@ -61,13 +63,14 @@ def codec_speed(iterations: int) -> dict:
     import cantools
 
     from fgds_fmu.hil.can_codec import (AdcFeedback, ChannelCommand, ControlMode,
-                                        EncoderFeedback, QlaCanCodec, Status, Timestamp)
+                                        EncoderFeedback, Message, QlaCanCodec, Status, Timestamp)
     from fgds_fmu.hil.crc import CRC8_INIT, CRC8_XOROUT, crc8_update
     from fgds_fmu.hil.sequence import SequenceTracker
 
     codec = QlaCanCodec(6)
     db = cantools.database.load_file(INTERFACES_DIR / "qla_can.dbc")
-    messages = [ChannelCommand(ch, 33000 + ch, True, False, False, ControlMode.CURRENT, 7)
+    assert isinstance(db, cantools.database.can.Database)  # a DBC file
+    messages: list[Message] = [ChannelCommand(ch, 33000 + ch, True, False, False, ControlMode.CURRENT, 7)
                 for ch in (1, 2, 3)]
     messages += [EncoderFeedback(ch, 0x800000 + 12345 * ch, False, -4321 * ch, 7)
                  for ch in (1, 2, 3)]
@@ -76,7 +79,7 @@ def codec_speed(iterations: int) -> dict:
     messages += [Status(7, 0, 7, False, False, False, True, True, True, True, False, False,
                         True, False, 42, 7), Timestamp(123456789, 7)]
     frames = [codec.encode(m) for m in messages]
-    plan = [(db.get_message_by_frame_id(f.arbitration_id), f.arbitration_id,
+    plan: list[tuple[Any, int, Any]] = [(db.get_message_by_frame_id(f.arbitration_id), f.arbitration_id,
              db.decode_message(f.arbitration_id, f.data, decode_choices=False))
             for f in frames]
     id_state = {fid: crc8_update(CRC8_INIT, fid.to_bytes(2, "big")) for _, fid, _ in plan}
@@ -116,7 +119,7 @@ def codec_speed(iterations: int) -> dict:
             data[7] = crc8_update(id_state[fid], data[:7]) ^ CRC8_XOROUT
             if crc8_update(id_state[fid], data[:7]) ^ CRC8_XOROUT != data[7]:
                 raise AssertionError("CRC")
-            decoded = db.decode_message(fid, bytes(data))
+            decoded: Any = db.decode_message(fid, bytes(data))  # a dict: no multiplexing here
             ct_trackers[fid].classify(decoded["SEQ"])
 
     payloads = [(id_state[f.arbitration_id], f.data[:7]) for f in frames]
@@ -182,10 +185,10 @@ def main(argv=None) -> int:
             r = realtime(transport, rate, args.realtime)
             figures["realtime"].append(r)
             lat, jit = r["latency"], r["jitter"]
-            target = {1000.0: 0.5, 1500.0: 2.0}.get(rate)
+            limit = {1000.0: 0.5, 1500.0: 2.0}.get(rate)
             print(f"   {transport:8s} {rate:6.0f} Hz: {r['cycles']} cycles, overruns "
                   f"{r['overruns']} = {r['overrun_percent']:.2f} %"
-                  + (f" (target <= {target:g} %)" if target else "")
+                  + (f" (target <= {limit:g} %)" if limit else "")
                   + f"; jitter p50 {jit['p50_us']:.0f} p99 {jit['p99_us']:.0f} us; "
                   f"command-to-feedback p50 {lat['p50_us']:.0f} p99 {lat['p99_us']:.0f} us "
                   f"({r['clock_owner']} clocked)"

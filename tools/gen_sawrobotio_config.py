@@ -34,6 +34,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -49,7 +50,7 @@ DAC_BITS = 16
 FULL_SCALE_A = 6.25                       # QLA1 linear amplifier current (generator Drive)
 POT_BITS_TO_VOLT = 4.5 / 2**16            # 16-bit ADC, 4.5 V reference (generator Potentiometer)
 # dvrk-io-config-generator.py ClassicPSM, actuators 3-6.
-INSTRUMENT = {"direction": (-1, -1, 1, 1), "counts_per_turn": 4000, "gear_ratio": 11.71,
+INSTRUMENT: dict[str, Any] = {"direction": (-1, -1, 1, 1), "counts_per_turn": 4000, "gear_ratio": 11.71,
               "motor_torque_constant": 0.0438, "maximum_current": 0.67,
               "limit": 174.0 * DEG, "pot_distance": 5.0 * DEG, "pot_latency": 0.01}
 

@@ -36,8 +36,8 @@ def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSCont
     """µs per macro-step and the final plant position of the C-host run."""
     from fgds_fmu.trajectory import SinusoidTrajectory
 
-    with tempfile.TemporaryDirectory(prefix="fgds_native_loop_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="fgds_native_loop_") as tmp_name:
+        tmp = Path(tmp_name)
         lines, vrs = [], {}
         for name, fmu in (("traj", "Trajectory.fmu"), ("ctl", controller), ("plant", "PSMPlant.fmu")):
             md = read_model_description(str(FMUS / fmu))
