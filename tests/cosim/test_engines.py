@@ -28,12 +28,17 @@ first. The tolerances below come from that extra step of loop delay, measured ov
 
 Tolerances are 2-3x the measured figures (1.7x for the limit cycle's amplitude).
 """
+import importlib.abc
+import importlib.metadata
+import sys
 from functools import cache
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from fgds_fmu.cosim import engines
 from fgds_fmu.cosim.engines import ENGINES, EngineError, EngineNotInstalled, run_fmpy_ssp, run_master
 from fgds_fmu.cosim.ssp import read_ssp
 from fgds_fmu.model.kinematics import tip_position_fast
@@ -137,3 +142,22 @@ def test_engine_runs_the_ssp_at_a_step_other_than_the_period(engine):
 def test_a_missing_file_is_an_error_naming_the_engine(tmp_path):
     with pytest.raises(EngineError, match="^fmpy failed: .*no SSP file"):
         run_fmpy_ssp(tmp_path / "missing.ssp", STOP, STEP)
+
+
+class _EcospyWithoutTbb(importlib.abc.MetaPathFinder):
+    """``import ecospy`` fails as it does when libecosc.so cannot find libtbb.so.12."""
+
+    def find_spec(self, name, path, target=None):
+        if name == "ecospy":
+            raise OSError("libtbb.so.12: cannot open shared object file: No such file or directory")
+        return None
+
+
+def test_ecos_without_a_tbb_file_list_is_not_installed(monkeypatch):
+    # A tbb distribution without a RECORD (Distribution.files is None) used to end the
+    # look-up for libtbb.so.12 with "TypeError: 'NoneType' object is not iterable".
+    monkeypatch.delitem(sys.modules, "ecospy", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [_EcospyWithoutTbb(), *sys.meta_path])
+    monkeypatch.setattr(importlib.metadata, "distribution", lambda name: SimpleNamespace(files=None))
+    with pytest.raises(EngineNotInstalled, match="pip install tbb"):
+        engines._import_ecospy()

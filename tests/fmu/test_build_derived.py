@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from fgds_fmu.fmu.build import NATIVE_DIR, derived_constants, derived_header, read_model_config
+from fgds_fmu.fmu.build import (NATIVE_DIR, derived_constants, derived_header, model_description_xml,
+                                read_model_config)
 from fgds_fmu.fmu.sampling import SAMPLE_RTOL, SEMANTICS
 from fgds_fmu.scenario import Scenario
 
@@ -74,3 +75,16 @@ def test_an_unknown_placeholder_or_a_misused_constant_is_refused(tmp_path):
                                                  '"kind", parameter, fixed, "", SAMPLE_RTOL,'))
     with pytest.raises(ValueError, match="derived constant SAMPLE_RTOL used for a Integer variable"):
         read_model_config(worse)
+
+
+def test_a_start_of_nomin_is_refused_with_the_variable_named(tmp_path):
+    # NOMIN/NOMAX read as "no value": as a start it used to reach the XML writer as None,
+    # which failed there with a TypeError ("argument of type 'NoneType' is not iterable").
+    config = (NATIVE_DIR / "CTMControllerNative" / "config.h").read_text()
+    row = '"q_ref[1]", input, continuous, "rad", 0.0, NOMIN,'
+    assert row in config
+    bad = tmp_path / "a"
+    bad.mkdir()
+    (bad / "config.h").write_text(config.replace(row, row.replace("0.0", "NOMIN")))
+    with pytest.raises(ValueError, match=r"variable q_ref\[1\] needs a start value"):
+        model_description_xml(read_model_config(bad), "{00000000-0000-0000-0000-000000000000}", [])
