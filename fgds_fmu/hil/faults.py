@@ -24,7 +24,7 @@ import math
 import random
 import time
 from dataclasses import dataclass
-from typing import Callable, Literal, TypeVar
+from typing import Any, Callable, Literal, TypeVar
 
 from ..errors import UsageError
 from .can_codec import CanFrame
@@ -78,7 +78,7 @@ class FaultSpec:
         """Parse ``"key=value,..."``; an empty string means no faults."""
         if not isinstance(text, str):
             raise TypeError(f"fault spec must be a string, not {type(text).__name__}")
-        values: dict[str, object] = {}
+        values: dict[str, Any] = {}  # float or int, by key (checked below)
         blackouts = []
         if not text.strip():
             return cls()
@@ -107,7 +107,7 @@ class FaultSpec:
                 known = sorted({*_PROBABILITIES, "delay_frames", "delay_s", "corrupt_bits",
                                 "blackout"})
                 raise UsageError(f"unknown fault spec key {key!r}; known: {known}")
-        return cls(**values, blackouts=tuple(blackouts))  # type: ignore[arg-type]
+        return cls(**values, blackouts=tuple(blackouts))
 
     def __str__(self) -> str:
         parts = [f"{name}={getattr(self, name)}" for name in _PROBABILITIES
