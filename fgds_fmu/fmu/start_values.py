@@ -5,6 +5,7 @@ of :mod:`fgds_fmu.trajectory`. Used by the co-simulation (fgds_fmu.cosim) and th
 from __future__ import annotations
 
 from dataclasses import fields
+from typing import Any
 
 import numpy as np
 
@@ -64,7 +65,7 @@ def plant_default(name: str):
                 return body.com[i]
             r, c = _INERTIA_ENTRY[parts[2]]
             return body.inertia[r][c]
-        value = p
+        value: Any = p
         for part in parts:
             value = getattr(value, part)
         return value[i] if i is not None else value
@@ -83,7 +84,7 @@ def trajectory_parameters(trajectory: dict | None) -> dict:
     trajectory = dict(trajectory or {})
     if "waypoints" in trajectory:
         pts = np.asarray(trajectory.pop("waypoints"), dtype=float)
-        params = {"kind": 2, "n_waypoints": len(pts)}
+        params: dict[str, float] = {"kind": 2, "n_waypoints": len(pts)}
         for k, p in enumerate(pts):
             params.update({f"waypoints[{k + 1},{i + 1}]": float(v) for i, v in enumerate(p)})
         if "dwell" in trajectory:

@@ -9,7 +9,7 @@ pairs so that packing a block costs shifts and ORs only.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from ..wire import fw_packet as fw
 from ..wire.fw_packet import ToAll, ToSubnet
@@ -46,6 +46,9 @@ class _Bits:
         for name, f in layout.registers[register].fields.items():
             setattr(self, name, (f.low, f.mask))
 
+    if TYPE_CHECKING:  # the fields are the layout's, set above
+        def __getattr__(self, name: str) -> tuple[int, int]: ...
+
 
 def _get(word: int, field: tuple[int, int]) -> int:
     return (word >> field[0]) & field[1]
@@ -57,6 +60,20 @@ def _put(value: int, field: tuple[int, int]) -> int:
 
 class _Registers:
     """The registers both sides pack or unpack."""
+
+    STATUS: _Bits
+    DIGIN: _Bits
+    ADC: _Bits
+    ENC_POSITION: _Bits
+    ENC_PERIOD: _Bits
+    ENC_QTR: _Bits
+    RUN_COUNTER: _Bits
+    MOTOR_STATUS: _Bits
+    DAC_COMMAND: _Bits
+    BOARD_CONTROL: _Bits
+    STATUS_WRITE: _Bits
+    WATCHDOG: _Bits
+    ENC_PRELOAD: _Bits
 
     def __init__(self, layout: EthLayout) -> None:
         for name in ("STATUS", "DIGIN", "ADC", "ENC_POSITION", "ENC_PERIOD", "ENC_QTR",
@@ -86,6 +103,7 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
     PSM controller box are most of them (the instrument's four actuators): a channel
     reading at rest gives the same quadlets every period.
     """
+    assert reading.clock is not None  # the amplifier's own sample
     elapsed = reading.clock - (0.0 if last_read is None else last_read)
     timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
     enabled, safety = reading.amp_enabled_mask, reading.safety_mask
@@ -129,6 +147,7 @@ def _channel_quadlets(c: ChannelReading, shifts: tuple) -> tuple[int, ...]:
     (pot_s, cur_s, pos_s, ovf_s, per_s, dir_s, pov_s, qtr_s, qdir_s, qov_s, run_s, run_ov,
      on_s, req_s, cc_s, saf_s, set_s) = shifts
     ticks, direction, overflow = counts_per_s_to_encoder_period(c.velocity)
+    assert c.since_edge_s is not None and c.setpoint is not None  # the amplifier's sample
     since = c.since_edge_s * SYSCLK_HZ          # inf at standstill
     return (c.pot << pot_s | c.current << cur_s,
             c.encoder << pos_s | c.overflow << ovf_s,

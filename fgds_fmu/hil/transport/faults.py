@@ -24,7 +24,7 @@ import math
 import random
 import time
 from dataclasses import dataclass
-from typing import Callable, Literal, TypeVar
+from typing import Any, Callable, Literal, TypeVar
 
 from ...errors import UsageError
 from ..wire.can_codec import CanFrame
@@ -78,7 +78,7 @@ class FaultSpec:
         """Parse ``"key=value,..."``; an empty string means no faults."""
         if not isinstance(text, str):
             raise TypeError(f"fault spec must be a string, not {type(text).__name__}")
-        values: dict[str, object] = {}
+        values: dict[str, Any] = {}  # float or int, by key (checked below)
         blackouts = []
         if not text.strip():
             return cls()
@@ -107,7 +107,7 @@ class FaultSpec:
                 known = sorted({*_PROBABILITIES, "delay_frames", "delay_s", "corrupt_bits",
                                 "blackout"})
                 raise UsageError(f"unknown fault spec key {key!r}; known: {known}")
-        return cls(**values, blackouts=tuple(blackouts))  # type: ignore[arg-type]
+        return cls(**values, blackouts=tuple(blackouts))
 
     def __str__(self) -> str:
         parts = [f"{name}={getattr(self, name)}" for name in _PROBABILITIES
@@ -203,7 +203,7 @@ class _Impairment:
         if not ready:
             return []
         self._held = [h for h in self._held if h not in ready]
-        ready.sort(key=lambda h: h.release_time)
+        ready.sort(key=lambda h: h.release_time or 0.0)  # never None here (filtered above)
         return self._deliver([f for h in ready for f in h.frames], now)
 
     def flush(self, now: float) -> list:
@@ -266,7 +266,7 @@ class FaultInjector(Transport[F]):
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise TypeError(f"seed must be an int, not {type(seed).__name__}")
         self.spec = FaultSpec.parse(spec) if isinstance(spec, str) else spec
-        self.inner = inner
+        self.inner: Transport[F] = inner
         self._wall_clock = now is None
         if now is None:
             start = time.monotonic()
@@ -320,6 +320,7 @@ class FaultInjector(Transport[F]):
     def _recv_impaired(self, timeout: float | None) -> F | None:
         deadline = deadline_after(timeout)
         rx = self._rx
+        assert rx is not None  # recv() comes here with a recv path only
         while True:
             now = self._now()
             self._ready.extend(rx.due(now))
