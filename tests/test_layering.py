@@ -21,6 +21,8 @@ FORBIDDEN = {
     "fgds_fmu.cosim": ("fgds_fmu.hil", "fgds_fmu.sweep", "fgds_fmu.cli"),
     "fgds_fmu.sweep": ("fgds_fmu.hil", "fgds_fmu.cli"),
 }
+#: Bottom modules every layer may import: of the package, at most the units table.
+BOTTOM = {"fgds_fmu.units": (), "fgds_fmu.result_table": ("fgds_fmu.units",)}
 #: Nothing but the top imports the top.
 TOP = "fgds_fmu.cli"
 
@@ -69,6 +71,14 @@ def violations() -> list[str]:
 
 def test_no_module_imports_a_layer_above_it():
     assert violations() == []
+
+
+@pytest.mark.parametrize("module, allowed", sorted(BOTTOM.items()))
+def test_the_bottom_modules_import_nothing_above_them(module, allowed):
+    path = PACKAGE.joinpath(*module.split(".")[1:]).with_suffix(".py")
+    imports = imported_modules(path.read_text(encoding="utf-8"), module)
+    # ``from .units import JOINT`` also counts as importing fgds_fmu.units.JOINT.
+    assert [m for m in sorted(imports) if not any(_covers(a, m) for a in allowed)] == []
 
 
 @pytest.mark.parametrize("source, module, expected", [
