@@ -17,7 +17,8 @@ from ..fmu.start_values import joint as _joint
 from ..fmu.start_values import plant_parameters, trajectory_parameters
 from ..model.plant import PlantParams
 from ..resources import fmu_dir
-from ..sim import BASE_FIELDS, DIAGNOSTIC_UNITS, SimResult
+from ..result_table import closed_loop
+from ..sim import SimResult
 from .master import CoSimError, CoSimulation
 
 #: The shipped FMUs and SSPs: fmus/ of a checkout, or the installed package's copy
@@ -92,34 +93,22 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: flo
     """The master's ``comp.var`` columns renamed to :func:`fgds_fmu.sim.simulate`'s fields;
     with ``tau2`` (s) and the FGDS gains recorded, also the Theorem 1 margin ``zeta``."""
     d = raw.data
-    source = {"time": "time", "E_mech": "plant.E_mech"}
+    values = {"time": d["time"], "E_mech": d["plant.E_mech"]}
     for name, comp in (("q_ref", "trajectory"), ("qd_ref", "trajectory"), ("qdd_ref", "trajectory"),
                        ("q", "plant"), ("qd", "plant"), ("tau", "controller"), ("tau_applied", "plant"),
                        ("x_tip", "plant")):
-        for v in _joint(name):
-            source[v] = f"{comp}.{v}"
-    extra = [v for name in DIAGNOSTICS for v in _joint(name) if f"controller.{v}" in d.dtype.names]
-    names = [n for n, _ in BASE_FIELDS] + extra
-    data = np.zeros(len(d), dtype=[(n, float) for n in names])
-    for n in names:
-        if n.startswith("x_tip_ref"):
-            continue
-        data[n] = d[source.get(n, f"controller.{n}")]
-    q_ref = np.column_stack([data[v] for v in _joint("q_ref")])
-    ref_tip = np.array([tip_position_fast(q, tool_offset) for q in q_ref])
-    for i, v in enumerate(_joint("x_tip_ref")):
-        data[v] = ref_tip[:, i]
-    units = dict(BASE_FIELDS)
-    units.update({v: DIAGNOSTIC_UNITS[v.split("[")[0]] for v in extra})
-    if tau2 is not None and "K1[1]" in extra and "K2[1]" in extra:
-        from numpy.lib import recfunctions
-
+        values[name] = np.column_stack([d[f"{comp}.{v}"] for v in _joint(name)])
+    diagnostics = [name for name in DIAGNOSTICS if f"controller.{name}[1]" in d.dtype.names]
+    for name in diagnostics:
+        values[name] = np.column_stack([d[f"controller.{v}"] for v in _joint(name)])
+    # The trajectory FMU has no tip output: the reference tip from q_ref, as the Python loop.
+    values["x_tip_ref"] = np.array([tip_position_fast(q, tool_offset) for q in values["q_ref"]])
+    if tau2 is not None and "K1" in diagnostics and "K2" in diagnostics:
         from ..control.dynamic_surface import theorem1_margin
 
-        k1 = np.column_stack([data[v] for v in _joint("K1")])
-        k2 = np.column_stack([data[v] for v in _joint("K2")])
-        data = recfunctions.append_fields(data, "zeta", theorem1_margin(k1, k2, tau2), usemask=False)
-        units["zeta"] = DIAGNOSTIC_UNITS["zeta"]
+        values["zeta"] = theorem1_margin(values["K1"], values["K2"], tau2)
+        diagnostics.append("zeta")
+    data, units = closed_loop(diagnostics).build(values)
     return SimResult(data, units, {**raw.meta, "controller": controller, "backend": "fmu"})
 
 
