@@ -6,7 +6,8 @@ t_k, returns τ_k, and the plant integrates [t_k, t_k + T] with τ_k held (zero-
 hold), RK4 with the plant's sub-steps. Row k of the result holds everything at t_k.
 
 Results are a numpy structured array whose field names follow the FMU variable names
-(``q[1]``, ``tau[3]``, ...), with a unit per field in :attr:`SimResult.units`.
+(``q[1]``, ``tau[3]``, ...), with a unit per field in :attr:`SimResult.units`; their
+columns are :func:`fgds_fmu.result_table.closed_loop`'s.
 """
 from __future__ import annotations
 
@@ -19,25 +20,10 @@ import numpy as np
 from .control.base import Controller
 from .model.kinematics import tip_position_fast
 from .model.plant import PSMPlant
-from .units import EFFORT as _EFFORT_UNITS
-from .units import JOINT as _JU
+from .result_table import CLOSED_LOOP, DIAGNOSTICS, closed_loop
 
-
-def _joint_fields(name: str, units, suffix: str = ""):
-    return [(f"{name}[{i + 1}]", u + suffix) for i, u in enumerate(units)]
-
-
-BASE_FIELDS = (
-    [("time", "s")]
-    + _joint_fields("q_ref", _JU) + _joint_fields("qd_ref", _JU, "/s") + _joint_fields("qdd_ref", _JU, "/s2")
-    + _joint_fields("q", _JU) + _joint_fields("qd", _JU, "/s")
-    + _joint_fields("tau", _EFFORT_UNITS) + _joint_fields("tau_applied", _EFFORT_UNITS)
-    + [(f"x_tip_ref[{i}]", "m") for i in (1, 2, 3)] + [(f"x_tip[{i}]", "m") for i in (1, 2, 3)]
-    + [("E_mech", "J")]
-)
-#: Units of the controller diagnostics that are recorded when the controller has them.
-DIAGNOSTIC_UNITS = {"K1": "1/s", "K2": "1/s", "S1": "rad|m", "S2": "rad/s|m/s", "x2f": "rad/s|m/s",
-                    "zeta": "1/s", "saturated": "1", "enabled": "1"}
+#: (field, unit) of every closed-loop result, in column order (fgds_fmu.result_table.CLOSED_LOOP).
+BASE_FIELDS = list(CLOSED_LOOP.fields)
 
 
 @dataclass
@@ -115,25 +101,28 @@ def simulate(controller: Controller, plant: PSMPlant, trajectory, duration: floa
     controller.reset()
     tool = plant.params.tool_offset
 
-    diag_names = []
-    cols = [name for name, _ in BASE_FIELDS]
-    # Probe the controller's diagnostics once to fix the columns.
-    probe = controller.diagnostics
-    for key, val in probe.items():
-        size = np.size(val)
-        diag_names.append((key, size))
-        cols += [f"{key}[{i + 1}]" for i in range(size)] if size > 1 else [key]
-    rows = []
+    # The controller's diagnostics (probed once) fix the columns.
+    layout = closed_loop(list(controller.diagnostics))
+    columns = {name: [] for name in layout.names}
     try:
-        _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names, rows)
+        _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, columns)
     except KeyboardInterrupt as exc:
-        exc.partial = _result(rows, cols, controller, plant, period)
+        # The interruption may fall between two appends of a period: keep whole periods.
+        done = min(map(len, columns.values()))
+        exc.partial = _result(layout, {k: v[:done] for k, v in columns.items()}, controller, plant, period)
         raise
-    return _result(rows, cols, controller, plant, period)
+    return _result(layout, columns, controller, plant, period)
 
 
-def _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names, rows) -> None:
-    """The loop of :func:`simulate`: appends one row (a list) per period to ``rows``."""
+def _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, columns) -> None:
+    """The loop of :func:`simulate`: appends each period's values to ``columns`` (column
+    name → list), as Python floats and lists: cheaper than numpy stores per row."""
+    time, q_ref_, qd_ref_, qdd_ref_, q_, qd_, tau_, applied_, x_tip_ref, x_tip, e_mech = (
+        columns[name].append for name in ("time", "q_ref", "qd_ref", "qdd_ref", "q", "qd", "tau",
+                                          "tau_applied", "x_tip_ref", "x_tip", "E_mech"))
+    # Per-joint diagnostics are lists or arrays, scalar ones numbers or 1-element arrays.
+    diagnostics = [(name, columns[name].append, DIAGNOSTICS[name].per_joint)
+                   for name in columns if name in DIAGNOSTICS]
     for k in range(n):
         t = k * period
         q_ref, qd_ref, qdd_ref = trajectory.sample(t)
@@ -141,31 +130,31 @@ def _run(controller, plant, trajectory, period, n, q, qd, f_e, tool, diag_names,
         energy = plant.energy(q, qd)
         diag = controller.diagnostics
         q_next, qd_next, applied = plant.step(q, qd, tau, t, period, f_e)
-        # Rows as Python lists, one array at the end: cheaper than numpy slice stores.
-        row = [t, *q_ref.tolist(), *qd_ref.tolist(), *qdd_ref.tolist(), *q.tolist(), *qd.tolist(),
-               *tau.tolist(), *applied.tolist(), *tip_position_fast(q_ref, tool).tolist(),
-               *tip_position_fast(q, tool).tolist(), energy]
-        for key, size in diag_names:
-            value = diag[key]
-            if size > 1:
-                row.extend(value.tolist() if isinstance(value, np.ndarray) else value)
+        time(t)
+        q_ref_(q_ref.tolist())
+        qd_ref_(qd_ref.tolist())
+        qdd_ref_(qdd_ref.tolist())
+        q_(q.tolist())
+        qd_(qd.tolist())
+        tau_(tau.tolist())
+        applied_(applied.tolist())
+        x_tip_ref(tip_position_fast(q_ref, tool).tolist())
+        x_tip(tip_position_fast(q, tool).tolist())
+        e_mech(energy)
+        for name, append, per_joint in diagnostics:
+            value = diag[name]
+            if per_joint:
+                append(value.tolist() if isinstance(value, np.ndarray) else list(value))
             else:
-                row.append(float(value))
-        rows.append(row)
+                append(float(value))
         if not math.isfinite(float(q_next.sum() + qd_next.sum())):
             raise ValueError(f"plant state became non-finite at t = {t + period:.6g} s")
         q, qd = q_next, qd_next
 
 
-def _result(rows, cols, controller, plant, period) -> SimResult:
-    n = len(rows)
-    out = np.array(rows, dtype=float).reshape(n, len(cols))
-    data = np.zeros(n, dtype=[(c, float) for c in cols])
-    for i, c in enumerate(cols):
-        data[c] = out[:, i]
-    units = dict(BASE_FIELDS)
-    for c in cols[len(BASE_FIELDS):]:
-        units[c] = DIAGNOSTIC_UNITS.get(c.split("[")[0], "")
+def _result(layout, columns, controller, plant, period) -> SimResult:
+    data, units = layout.build(columns)
+    n = len(data)
     meta = {"controller": getattr(controller, "name", type(controller).__name__), "period": period,
             "duration": n * period, "plant": plant.params}
     return SimResult(data, units, meta)

@@ -59,14 +59,15 @@ def test_the_fmu_builds_and_the_cosim_lookup_know_the_law(entry):
     from fgds_fmu.fmu.build import NATIVE_DIR
     from fgds_fmu.fmu.controller_build import MODEL_NAMES
     from fgds_fmu.fmu.controller_slave import DESCRIPTIONS, OUTPUTS, OUTPUTS_OF, PARAMS
-    from fgds_fmu.sim import DIAGNOSTIC_UNITS
+    from fgds_fmu.result_table import DIAGNOSTICS as RESULT_DIAGNOSTICS
 
     assert MODEL_NAMES[entry.name] == entry.fmu_model
     assert PARAMS[entry.name] is entry.params_class()
     assert DESCRIPTIONS[entry.name].startswith(entry.fmu_summary)
     assert OUTPUTS_OF[entry.name] == ("tau", *entry.diagnostics)
     for name in entry.diagnostics:  # each diagnostic has FMU units and result units
-        assert name in OUTPUTS and name in DIAGNOSTIC_UNITS and name in DIAGNOSTICS
+        assert name in OUTPUTS and name in RESULT_DIAGNOSTICS and name in DIAGNOSTICS
+        assert RESULT_DIAGNOSTICS[name].units == tuple(OUTPUTS[name][0]), name  # the FMU's, per joint
     path = controller_fmu_path(entry.name, REPO / "fmus")
     assert path.name == entry.fmu_file and path.is_file()
     if entry.native_model:
