@@ -49,7 +49,9 @@ from typing import Callable
 import numpy as np
 
 from ..model.kinematics import tip_position_fast
-from ..sim import BASE_FIELDS, SimResult
+from ..result_table import CLOSED_LOOP, Layout, code, joint, scalar
+from ..sim import SimResult
+from ..units import JOINT, JOINT_RATE
 from .adapter import AdapterState, ControllerAdapter, Cycle
 from .amplifier import EmulatedAmplifier
 from .links.base import base_transport
@@ -58,10 +60,12 @@ from .timing import Periodic, RoundTripMeter, percentiles_us
 #: How long the lock-step driver waits for frames already sent to reach the other side.
 SETTLE_TIMEOUT_S = 1.0
 _STATE_CODES = {AdapterState.ENABLING: 0, AdapterState.ENABLED: 1, AdapterState.DISABLED: 2}
-_EXTRA_FIELDS = ([(f"q_meas[{i}]", u) for i, u in ((1, "rad"), (2, "rad"), (3, "m"))]
-                 + [(f"qd_meas[{i}]", u) for i, u in ((1, "rad/s"), (2, "rad/s"), (3, "m/s"))]
-                 + [("fresh", "1"), ("adapter_state", "0 enabling|1 enabled|2 disabled"),
-                    ("amp_on", "mask")])
+#: A HIL result: the closed-loop columns, then what the adapter measured and its state.
+HIL_RESULT = Layout(CLOSED_LOOP.columns + (
+    joint("q_meas", JOINT), joint("qd_meas", JOINT_RATE), scalar("fresh", "1"),
+    code("adapter_state", "0 enabling|1 enabled|2 disabled"), code("amp_on", "mask")), "HIL result")
+#: The columns computed after the run from the recorded state.
+_DERIVED = ("x_tip_ref", "x_tip", "E_mech")
 
 
 class SimClock:
@@ -121,24 +125,27 @@ class HilRun:
 
 
 class _Recorder:
-    """Preallocated rows of a run; columns as in fgds_fmu.sim plus the HIL extras."""
+    """Preallocated columns of a run (column name → array, N×3 per joint), as
+    :data:`HIL_RESULT` without the columns derived at the end."""
 
     def __init__(self, n: int) -> None:
-        self.rows = np.zeros((n, 31))
+        self.columns = {c.name: np.zeros((n, 3) if c.per_joint else n) for c in HIL_RESULT.columns
+                        if c.name not in _DERIVED}
         self.k = 0
         self.disables: list[tuple[float, str]] = []
         self._disabled = False
 
     def add(self, cycle: Cycle, q, qd, applied, amp_on: int, reason: str) -> None:
-        if self.k == len(self.rows):
-            self.rows = np.concatenate([self.rows, np.zeros_like(self.rows)])
-        row = self.rows[self.k]
+        c, k = self.columns, self.k
+        if k == len(c["time"]):
+            for name, values in c.items():
+                c[name] = np.concatenate([values, np.zeros_like(values)])
         self.k += 1
-        row[0] = cycle.time
-        row[1:4], row[4:7], row[7:10] = cycle.q_ref, cycle.qd_ref, cycle.qdd_ref
-        row[10:13], row[13:16], row[16:19], row[19:22] = q, qd, cycle.tau, applied
-        row[22:25], row[25:28] = cycle.q, cycle.qd
-        row[28], row[29], row[30] = cycle.fresh, _STATE_CODES[cycle.state], amp_on
+        c["time"][k] = cycle.time
+        c["q_ref"][k], c["qd_ref"][k], c["qdd_ref"][k] = cycle.q_ref, cycle.qd_ref, cycle.qdd_ref
+        c["q"][k], c["qd"][k], c["tau"][k], c["tau_applied"][k] = q, qd, cycle.tau, applied
+        c["q_meas"][k], c["qd_meas"][k] = cycle.q, cycle.qd
+        c["fresh"][k], c["adapter_state"][k], c["amp_on"][k] = cycle.fresh, _STATE_CODES[cycle.state], amp_on
         disabled = cycle.state is AdapterState.DISABLED
         if disabled and not self._disabled:
             self.disables.append((cycle.time, reason))
@@ -147,27 +154,13 @@ class _Recorder:
     def result(self, plant_params, meta: dict) -> SimResult:
         from ..model.plant import PSMPlant
 
-        rows = self.rows[:self.k]
+        values = {name: v[:self.k] for name, v in self.columns.items()}
         plant = PSMPlant(plant_params)
         tool = plant_params.tool_offset
-        names = [n for n, _ in BASE_FIELDS] + [n for n, _ in _EXTRA_FIELDS]
-        data = np.zeros(len(rows), dtype=[(n, float) for n in names])
-        cols = {"time": 0}
-        for base, start in (("q_ref", 1), ("qd_ref", 4), ("qdd_ref", 7), ("q", 10),
-                            ("qd", 13), ("tau", 16), ("tau_applied", 19), ("q_meas", 22),
-                            ("qd_meas", 25)):
-            for i in range(3):
-                cols[f"{base}[{i + 1}]"] = start + i
-        cols.update(fresh=28, adapter_state=29, amp_on=30)
-        for name, col in cols.items():
-            data[name] = rows[:, col]
-        for i, (ref, q) in enumerate(zip(rows[:, 1:4], rows[:, 10:13])):
-            data[i]["x_tip_ref[1]"], data[i]["x_tip_ref[2]"], data[i]["x_tip_ref[3]"] = \
-                tip_position_fast(ref, tool)
-            data[i]["x_tip[1]"], data[i]["x_tip[2]"], data[i]["x_tip[3]"] = \
-                tip_position_fast(q, tool)
-            data[i]["E_mech"] = plant.energy(q, rows[i, 13:16])
-        units = dict(BASE_FIELDS) | dict(_EXTRA_FIELDS)
+        values["x_tip_ref"] = np.array([tip_position_fast(ref, tool) for ref in values["q_ref"]])
+        values["x_tip"] = np.array([tip_position_fast(q, tool) for q in values["q"]])
+        values["E_mech"] = np.array([plant.energy(q, qd) for q, qd in zip(values["q"], values["qd"])])
+        data, units = HIL_RESULT.build(values)
         return SimResult(data, units, meta)
 
 
