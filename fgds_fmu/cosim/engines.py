@@ -37,6 +37,8 @@ import math
 import numpy as np
 from fmpy import read_model_description
 
+from ..fmu.instance import unit_of
+from ..result_table import Layout, scalar
 from .master import CoSimulation
 from .ssp import read_ssp
 
@@ -66,24 +68,36 @@ def _steps(stop_time: float, step: float) -> int:
 
 
 def _describe(system):
-    """An SSP's parameters (component → {variable: value}), connected outputs, and the
-    ``period`` parameter (SSD value, else the FMU's start) of the components that have one."""
+    """An SSP's parameters (component → {variable: value}), connected outputs, the
+    ``period`` parameter (SSD value, else the FMU's start) of the components that have one,
+    and the layout of the adapters' table (units from the FMUs' model descriptions)."""
     params = {c.name: c.parameters for c in system.components}
     outputs = list(dict.fromkeys((se, sc) for se, sc, _, _ in system.connections))
-    periods = {}
+    periods, variables = {}, {}
     for c in system.components:
         md = read_model_description(str(c.fmu), validate=False)
+        variables[c.name] = {v.name: v for v in md.modelVariables}
         start = next((v.start for v in md.modelVariables if v.name == "period" and v.causality == "parameter"), None)
         if start is not None:
             periods[c.name] = float(c.parameters.get("period", start))
-    return params, outputs, periods
+    layout = _layout({f"{c}.{v}": unit_of(variables[c][v]) for c, v in outputs})
+    return params, outputs, periods, layout
 
 
-def _table(n: int, step: float, columns: dict) -> np.ndarray:
-    data = np.zeros(n, dtype=[("time", float)] + [(name, float) for name in columns])
-    data["time"] = (np.arange(n) + 1) * step
-    for name, values in columns.items():
-        data[name] = values
+def _layout(units: dict) -> Layout:
+    """``time`` then one column per ``component.variable`` (→ its unit), in that order."""
+    return Layout((scalar("time", "s"), *(scalar(name, unit) for name, unit in units.items())), "engine table")
+
+
+def table_layout(ssp) -> Layout:
+    """The columns (names, order, units) of every adapter's table for ``ssp``."""
+    with contextlib.closing(read_ssp(ssp)) as system:
+        return _describe(system)[3]
+
+
+def _table(layout: Layout, n: int, step: float, columns: dict) -> np.ndarray:
+    """The adapters' table; ``columns``: component.variable → its n values."""
+    data, _ = layout.build({"time": (np.arange(n) + 1) * step, **columns})
     return data
 
 
@@ -94,9 +108,11 @@ def run_master(ssp, stop_time: float, step: float) -> np.ndarray:
     n = _steps(stop_time, step)
     sim = CoSimulation.from_ssp(ssp)
     feedthrough = {f"{c.name}.{v}" for c in sim.components.values() for v in c.feedthrough}
-    data = sim.run((n + 1) * step, step).data
-    return _table(n, step, {name: data[name][:n] if name in feedthrough else data[name][1:]
-                            for name in data.dtype.names[1:]})
+    raw = sim.run((n + 1) * step, step)
+    data = raw.data
+    layout = _layout({name: raw.units[name] for name in data.dtype.names[1:]})
+    return _table(layout, n, step, {name: data[name][:n] if name in feedthrough else data[name][1:]
+                                    for name in data.dtype.names[1:]})
 
 
 def run_fmpy_ssp(ssp, stop_time: float, step: float) -> np.ndarray:
@@ -111,7 +127,7 @@ def run_fmpy_ssp(ssp, stop_time: float, step: float) -> np.ndarray:
             raise EngineNotInstalled(f"fmpy: fmpy.ssp is not importable ({exc}); pip install fmpy") from exc
         n = _steps(stop_time, step)
         with contextlib.closing(read_ssp(ssp)) as system:
-            params, outputs, _ = _describe(system)
+            params, outputs, _, layout = _describe(system)
         pset = ParameterSet(name="ssd", parameters=[
             Parameter(name=f"{comp}.{var}", value=value) for comp, values in params.items()
             for var, value in values.items()])
@@ -122,7 +138,7 @@ def run_fmpy_ssp(ssp, stop_time: float, step: float) -> np.ndarray:
         if len(raw) != n:
             raise EngineError(f"fmpy: simulate_ssp ran {len(raw)} steps, expected {n}")
         # fmpy's row k is labelled t_k and holds the values after the step from t_k.
-        return _table(n, step, {f"{c}.{v}": raw[f"{c}.{v}"] for c, v in outputs})
+        return _table(layout, n, step, {f"{c}.{v}": raw[f"{c}.{v}"] for c, v in outputs})
 
 
 def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
@@ -142,7 +158,7 @@ def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
                                      "pip install libcosimpy==0.0.6") from exc
         n = _steps(stop_time, step)
         with contextlib.closing(read_ssp(ssp)) as system:
-            _, outputs, _ = _describe(system)
+            _, outputs, _, layout = _describe(system)
         step_ns = int(round(step * 1e9))
         if abs(step_ns - step * 1e9) > 1e-6 * step * 1e9:
             raise EngineError(f"libcosim: step {step!r} s is not a whole number of nanoseconds")
@@ -174,7 +190,7 @@ def run_libcosim(ssp, stop_time: float, step: float) -> np.ndarray:
                 raise EngineError(f"libcosim: observer returned steps {steps[:1]}..{steps[-1:]} for {comp}.{var}, "
                                   f"expected 1..{n}")
             columns[f"{comp}.{var}"] = values
-        return _table(n, step, columns)
+        return _table(layout, n, step, columns)
 
 
 def _import_ecospy():
@@ -219,7 +235,7 @@ def run_ecos(ssp, stop_time: float, step: float) -> np.ndarray:
         # ECOS runs from the extracted directory: given the .ssp file, it unzips it into a
         # /tmp/ecos_ssp_* folder that it never removes.
         with contextlib.closing(read_ssp(ssp)) as system:
-            params, outputs, periods = _describe(system)
+            params, outputs, periods, layout = _describe(system)
             for comp, period in periods.items():
                 if not math.isclose(period, step, rel_tol=1e-9):
                     raise EngineError(f"ecos: {comp} steps only at its period {period!r} s, not {step!r} s; ECOS "
@@ -248,7 +264,7 @@ def run_ecos(ssp, stop_time: float, step: float) -> np.ndarray:
         if len(table) != n + 1:  # the first row is written after init
             raise EngineError(f"ecos: CSV has {len(table)} rows, expected {n + 1}")
         col = {name.removesuffix("[REAL]"): i for i, name in enumerate(header)}
-        return _table(n, step, {f"{c}.{v}": table[1:, col[f"{c}::{v}"]] for c, v in outputs})
+        return _table(layout, n, step, {f"{c}.{v}": table[1:, col[f"{c}::{v}"]] for c, v in outputs})
 
 
 #: engine name → adapter ``(ssp, stop_time, step) -> structured array``
