@@ -32,8 +32,8 @@ class ColumnError(ValueError):
 @dataclass(frozen=True)
 class Column:
     """One quantity of a table: ``units`` has one unit per field (three for a per-joint
-    column). A ``code`` column (a flag, state or bit mask) has a unit that says how to read
-    the number instead of a physical unit, and is not checked against the units table."""
+    column). A ``code`` column (a 0/1 flag, a state or a bit mask) has a unit that says how to
+    read the number instead of a physical unit, and is not checked against the units table."""
 
     name: str
     units: tuple[str, ...]
@@ -66,8 +66,8 @@ def joint(name: str, units) -> Column:
     return Column(name, (units,) * len(JOINTS) if isinstance(units, str) else tuple(units), per_joint=True)
 
 
-def code(name: str, meaning: str) -> Column:
-    return Column(name, (meaning,), code=True)
+def code(name: str, meaning: str, per_joint: bool = False) -> Column:
+    return Column(name, (meaning,) * (len(JOINTS) if per_joint else 1), per_joint=per_joint, code=True)
 
 
 @dataclass(frozen=True)
@@ -141,7 +141,8 @@ CLOSED_LOOP = Layout((
 #: the order they are recorded (whatever order the controller reports them in).
 DIAGNOSTICS: dict[str, Column] = {c.name: c for c in (
     joint("K1", "1/s"), joint("K2", "1/s"), joint("S1", JOINT), joint("S2", JOINT_RATE),
-    joint("x2f", JOINT_RATE), scalar("zeta", "1/s"), joint("saturated", "1"), scalar("enabled", "1"),
+    joint("x2f", JOINT_RATE), scalar("zeta", "1/s"),
+    code("saturated", "1", per_joint=True), code("enabled", "1"),  # 0/1 flags
 )}
 
 

@@ -21,7 +21,6 @@ class Unit:
 #: FMI name → Unit. The exponent order of each entry is the attribute order of its
 #: <BaseUnit> in the model descriptions (kept, so they regenerate byte for byte).
 UNITS: dict[str, Unit] = {u.name: u for u in (
-    Unit("1", "1", {}),  # dimensionless: flags and counts of the results
     Unit("s", "s", {"s": 1}),
     Unit("1/s", "1/s", {"s": -1}),
     Unit("1/s2", "1/s²", {"s": -2}),

@@ -49,7 +49,7 @@ from typing import Callable
 import numpy as np
 
 from ..model.kinematics import tip_position_fast
-from ..result_table import CLOSED_LOOP, Layout, code, joint, scalar
+from ..result_table import CLOSED_LOOP, Layout, code, joint
 from ..sim import SimResult
 from ..units import JOINT, JOINT_RATE
 from .adapter import AdapterState, ControllerAdapter, Cycle
@@ -62,7 +62,7 @@ SETTLE_TIMEOUT_S = 1.0
 _STATE_CODES = {AdapterState.ENABLING: 0, AdapterState.ENABLED: 1, AdapterState.DISABLED: 2}
 #: A HIL result: the closed-loop columns, then what the adapter measured and its state.
 HIL_RESULT = Layout(CLOSED_LOOP.columns + (
-    joint("q_meas", JOINT), joint("qd_meas", JOINT_RATE), scalar("fresh", "1"),
+    joint("q_meas", JOINT), joint("qd_meas", JOINT_RATE), code("fresh", "1"),
     code("adapter_state", "0 enabling|1 enabled|2 disabled"), code("amp_on", "mask")), "HIL result")
 #: The columns computed after the run from the recorded state.
 _DERIVED = ("x_tip_ref", "x_tip", "E_mech")
