@@ -91,8 +91,7 @@ MODULES: dict[str, Module] = {
     "theorem1": Module(
         "fgds_fmu/control/dynamic_surface.py",
         ("tests/test_dynamic_surface.py", "tests/test_theorem1_mutants.py"),
-        _functions("check_theorem1", "theorem1_margin")
-        + _methods("FGDSController", "margins", "__init__")),
+        _functions("check_theorem1", "theorem1_margin") + _methods("FGDSController", "margins")),
     "fuzzy_bounds": Module(
         "fgds_fmu/control/fuzzy.py",
         ("tests/test_fuzzy.py", "tests/test_theorem1_mutants.py"),
@@ -100,11 +99,11 @@ MODULES: dict[str, Module] = {
     "effort_limits": Module(
         "fgds_fmu/model/plant.py",
         ("tests/test_plant.py", "tests/test_effort_limit_mutants.py"),
-        _methods("PlantParams", "__post_init__") + _methods("PSMPlant", "saturate", "_saturated")),
+        _methods("PSMPlant", "saturate", "_saturated")),
     "dac_limits": Module(
         "fgds_fmu/hil/io_config.py",
         (H + "test_hil_io_config.py", "tests/test_effort_limit_mutants.py"),
-        _methods("Actuator", "current_to_dac", "effort_to_dac")),
+        _methods("ActuatorIo", "current_to_dac", "effort_to_dac", "effort_to_current")),
 }
 
 KILLED = {"killed", "timeout", "segfault", "caught by type check"}

@@ -1,0 +1,93 @@
+"""ControllerAdapter disable / re-enable: what mutation testing found unpinned
+(``docs/mutation_testing.md``). Lock-step sessions on virtual CAN and loopback UDP."""
+import numpy as np
+import pytest
+
+from fgds_fmu.hil.can_codec import ChannelCommand, QlaCanCodec
+from fgds_fmu.hil.session import open_session
+from fgds_fmu.hil.transport import CanTransport
+from fgds_fmu.trajectory import SinusoidTrajectory
+
+T = 1e-3
+
+
+class Windows:
+    """The default sinusoid with ``offset`` added inside each [start, end) window."""
+
+    def __init__(self, offset, *windows):
+        self.base, self.windows = SinusoidTrajectory(), windows
+        self.offset = np.asarray(offset, float)
+
+    def sample(self, t):
+        q, qd, qdd = self.base.sample(t)
+        inside = any(a <= t < b for a, b in self.windows)
+        return (q + self.offset if inside else q), qd, qdd
+
+
+def _zero_dacs(io):
+    return [a.current_to_dac(0.0).value for a in io.actuators]
+
+
+def test_a_disabled_adapter_commands_zero_current_and_reports_zero_effort():
+    with open_session("virtual", trajectory=Windows((0.6, 0, 0), (0.2, 1.0))) as s:
+        run = s.run(0.3)
+        dac = list(s.amplifier.state.dac[:3])
+        zero = _zero_dacs(s.adapter.io)
+    (t_disable, reason), = run.disables
+    assert t_disable == pytest.approx(0.2) and reason.startswith("tracking error")
+    tau = run.result.joint("tau")
+    assert (np.abs(tau[50:200]).max(axis=0) > 0.01).all()   # holding the arm up: not zero
+    assert (tau[201:] == 0).all()
+    assert dac == zero                                       # the off-commands carry 0 A
+
+
+def test_a_second_fault_after_a_re_enable_switches_the_amplifiers_off_again():
+    """Tracking error at 0.2 s, re-enable at 0.3 s, tracking error again at 0.45 s: the
+    amplifiers are off at once both times (off-commands, not the watchdog), and both
+    disables and the re-enable are counted."""
+    trajectory = Windows((0.6, 0, 0), (0.2, 0.25), (0.45, 0.5))
+    with open_session("virtual", trajectory=trajectory) as s:
+        def hook(k, t):
+            if k == 300:
+                s.adapter.re_enable()
+        run = s.run(0.6, hook=hook)
+    assert [round(t, 6) for t, _ in run.disables] == [0.2, 0.45]
+    amp_on = run.result.data["amp_on"]
+    assert (amp_on[320:450] == 7).all(), "re-enabled"
+    assert (amp_on[452:] == 0).all(), "the second disable switched the amplifiers off"
+    assert run.adapter["disables"] == {"tracking error": 2} and run.adapter["re_enables"] == 1
+    # The boards time out only once the host has stopped writing to amplifiers seen off.
+    assert [kind for _, kind, _ in run.trips] == ["watchdog", "watchdog"]
+    assert [t - d for (t, _, _), (d, _) in zip(run.trips, run.disables)] == \
+        [pytest.approx(0.030, abs=3 * T)] * 2
+
+
+def test_the_first_commands_after_a_re_enable_carry_no_old_effort(virtual_channel):
+    """A re-enable followed by a period without a fresh sample sends zero-current DACs,
+    never the effort computed before the fault."""
+    codec = QlaCanCodec(6)
+    with open_session("virtual", channel=virtual_channel,
+                      trajectory=Windows((0.6, 0, 0), (0.2, 1.0))) as s, \
+            CanTransport("virtual", virtual_channel) as spy:
+        s.run(0.3)
+        while spy.recv(0.0) is not None:
+            pass
+        s.adapter.re_enable()
+        s.adapter.control()                      # nothing polled: no fresh sample
+        sent = []
+        while (frame := spy.recv(0.0)) is not None:
+            msg = codec.decode(*frame)
+            if type(msg) is ChannelCommand:
+                sent.append(msg)
+        zero = _zero_dacs(s.adapter.io)
+    assert [m.dac for m in sent] == zero and all(m.valid for m in sent)
+
+
+def test_a_disabled_adapter_stops_writing_once_the_amplifiers_are_seen_off():
+    """UDP: after the off-commands are confirmed by a sample, the host writes nothing more,
+    so the board's watchdog times out 30 ms after the last write (harmless: all off)."""
+    with open_session("udp", trajectory=Windows((0.6, 0, 0), (0.2, 1.0))) as s:
+        run = s.run(0.3)
+    (t_disable, _), = run.disables
+    (t_trip, kind, _), = run.trips
+    assert kind == "watchdog" and t_disable + 0.030 <= t_trip <= t_disable + 0.030 + 3 * T
