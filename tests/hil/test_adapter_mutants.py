@@ -91,3 +91,27 @@ def test_a_disabled_adapter_stops_writing_once_the_amplifiers_are_seen_off():
     (t_disable, _), = run.disables
     (t_trip, kind, _), = run.trips
     assert kind == "watchdog" and t_disable + 0.030 <= t_trip <= t_disable + 0.030 + 3 * T
+
+
+def test_each_period_records_the_reference_it_tracked():
+    trajectory = SinusoidTrajectory()
+    with open_session("virtual", trajectory=trajectory) as s:
+        run = s.run(0.05)
+    r = run.result
+    t = r.data["time"]
+    reference = [trajectory.sample(tk) for tk in t]
+    for name, i in (("q_ref", 0), ("qd_ref", 1), ("qdd_ref", 2)):
+        np.testing.assert_allclose(r.joint(name), [ref[i] for ref in reference], rtol=1e-12,
+                                   atol=1e-15, err_msg=name)
+
+
+def test_lost_feedback_reason_gives_the_time_without_a_sample():
+    with open_session("virtual", faults={"to_adapter": "blackout=0.3@1.0"}) as s:
+        run = s.run(0.4)
+    (t_disable, reason), = run.disables
+    prefix, suffix = "feedback lost: no complete sample for ", " ms"
+    assert reason.startswith(prefix) and reason.endswith(suffix)
+    ms = float(reason[len(prefix):-len(suffix)])
+    # The last sample is the one at 0.299 s (the blackout starts at 0.3 s).
+    assert ms == pytest.approx((t_disable - 0.299) * 1e3, abs=0.051)
+    assert 20.0 <= ms <= 22.0        # more than the 20 ms timeout, to print precision
