@@ -139,16 +139,22 @@ def _mutmut() -> str:
     return str(exe)
 
 
-def measure(name: str, m: Module, timeout: int, jobs: int, show: bool) -> dict:
+def measure(name: str, m: Module, timeout: int, jobs: int, show: bool,
+            previous: dict | None = None) -> dict:
+    """Mutate and test; with ``previous`` (a summary.json of this module), test only the
+    mutants it left alive or unrun and carry its killed ones over."""
     root = _prepare(name, m)
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    targets = m.globs()
+    if previous is not None:
+        targets = previous["survived"] + previous["no_tests"] + previous["not_run"]
     cmd = ["timeout", "--kill-after=30", str(timeout), _mutmut(), "run",
-           "--max-children", str(jobs), *m.globs()]
+           "--max-children", str(jobs), *targets]
     with open(root / "run.log", "w") as log:
         rc = subprocess.run(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT).returncode
     meta = root / "mutants" / (m.path + ".meta")
     codes = json.loads(meta.read_text())["exit_code_by_key"] if meta.exists() else {}
-    keys = sorted(k for k in codes if any(fnmatch.fnmatchcase(k, g) for g in m.globs()))
+    keys = sorted(k for k in codes if any(fnmatch.fnmatchcase(k, g) for g in targets))
     by_status: dict[str, list[str]] = {}
     for k in keys:
         by_status.setdefault(_status(codes[k]), []).append(k)
@@ -156,8 +162,13 @@ def measure(name: str, m: Module, timeout: int, jobs: int, show: bool) -> dict:
     survived = by_status.get("survived", []) + by_status.get("suspicious", [])
     no_tests = by_status.get("no tests", [])
     not_run = by_status.get("not checked", [])
+    total = len(keys)
+    if previous is not None:
+        killed += previous["killed"]
+        total = previous["total"]
     summary = {"module": name, "file": m.path, "functions": list(m.functions),
-               "tests": list(m.tests), "mutmut_exit": rc, "total": len(keys),
+               "tests": list(m.tests), "mutmut_exit": rc, "total": total,
+               "retested": previous is not None and len(keys),
                "killed": killed, "survived": survived, "no_tests": no_tests,
                "not_run": not_run, "log": str((root / "run.log").relative_to(REPO))}
     (root / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
@@ -185,6 +196,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="mutants tested at once")
     ap.add_argument("--no-diffs", action="store_true", help="do not print surviving mutants")
     ap.add_argument("--list", action="store_true", help="print the configuration and stop")
+    ap.add_argument("--retest", metavar="SUMMARY", type=Path,
+                    help="one module only: test just the mutants a previous summary.json of "
+                         "it left alive or unrun (after adding tests); its kills carry over")
     args = ap.parse_args(argv)
     names = args.modules or list(MODULES)
     unknown = [n for n in names if n not in MODULES]
@@ -197,9 +211,16 @@ def main(argv=None) -> int:
                   + " ".join(m.tests))
         return 0
     print(f"{'module':<14} killed/total  score   survived  no-tests  not-run", flush=True)
+    previous = None
+    if args.retest is not None:
+        if len(names) != 1:
+            ap.error("--retest takes exactly one module")
+        previous = json.loads(args.retest.read_text())
+        if previous.get("module") != names[0]:
+            ap.error(f"{args.retest} is a summary of {previous.get('module')!r}, not {names[0]!r}")
     results = []
     for n in names:
-        s = measure(n, MODULES[n], args.timeout, args.jobs, not args.no_diffs)
+        s = measure(n, MODULES[n], args.timeout, args.jobs, not args.no_diffs, previous)
         results.append(s)
         print(_line(s), flush=True)
     for s in results:
