@@ -209,3 +209,15 @@ def test_the_50ms_count_starts_at_the_mismatch_and_a_trip_needs_a_new_enable(rig
     r.run(0.100, every_ms=r.keep_alive)
     assert r.amp.trips[-1] == pytest.approx((again + 0.050, "safety", 1), abs=1e-9)
     assert r.amp.counters.safety_trips[1] == 2
+
+
+def test_the_50ms_count_starts_when_the_amplifier_comes_on_after_the_mv_good_hold_off(rig):
+    """Enabled at 0 s with a fault, held off by MV_GOOD for 40 ms: off, the channel is not
+    checked; the mismatch counts from 40 ms, so the trip is at 90 ms."""
+    r = rig(mv_good_delay=0.040)
+    r.amp.inject_current_fault(1, 0.6)
+    r.power_and_enable([r.dac_for(0, 0.5), r.dac_for(1, 0.0), r.dac_for(2, 0.0)])
+    r.run(0.039, every_ms=r.keep_alive)
+    assert not r.amp.state.amp_on[0] and not r.amp.trips
+    r.run(0.100, every_ms=r.keep_alive)
+    assert r.amp.trips == [pytest.approx((0.090, "safety", 1), abs=1e-9)]
