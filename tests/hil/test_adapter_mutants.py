@@ -43,19 +43,20 @@ def test_a_disabled_adapter_commands_zero_current_and_reports_zero_effort():
 
 def test_a_second_fault_after_a_re_enable_switches_the_amplifiers_off_again():
     """Tracking error at 0.2 s, re-enable at 0.3 s, tracking error again at 0.45 s: the
-    amplifiers are off at once both times (off-commands, not the watchdog), and both
-    disables and the re-enable are counted."""
+    amplifiers are off at once both times (off-commands, not the watchdog); a second
+    re-enable at 0.55 s brings them back; every disable and re-enable is counted."""
     trajectory = Windows((0.6, 0, 0), (0.2, 0.25), (0.45, 0.5))
     with open_session("virtual", trajectory=trajectory) as s:
         def hook(k, t):
-            if k == 300:
+            if k in (300, 550):
                 s.adapter.re_enable()
-        run = s.run(0.6, hook=hook)
+        run = s.run(0.65, hook=hook)
     assert [round(t, 6) for t, _ in run.disables] == [0.2, 0.45]
     amp_on = run.result.data["amp_on"]
     assert (amp_on[320:450] == 7).all(), "re-enabled"
-    assert (amp_on[452:] == 0).all(), "the second disable switched the amplifiers off"
-    assert run.adapter["disables"] == {"tracking error": 2} and run.adapter["re_enables"] == 1
+    assert (amp_on[452:550] == 0).all(), "the second disable switched the amplifiers off"
+    assert (amp_on[570:] == 7).all(), "re-enabled again"
+    assert run.adapter["disables"] == {"tracking error": 2} and run.adapter["re_enables"] == 2
     # The boards time out only once the host has stopped writing to amplifiers seen off.
     assert [kind for _, kind, _ in run.trips] == ["watchdog", "watchdog"]
     assert [t - d for (t, _, _), (d, _) in zip(run.trips, run.disables)] == \
