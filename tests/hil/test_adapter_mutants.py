@@ -116,3 +116,26 @@ def test_lost_feedback_reason_gives_the_time_without_a_sample():
     # The last sample is the one at 0.299 s (the blackout starts at 0.3 s).
     assert ms == pytest.approx((t_disable - 0.299) * 1e3, abs=0.051)
     assert 20.0 <= ms <= 22.0        # more than the 20 ms timeout, to print precision
+
+
+def test_amplifiers_that_never_come_on_end_in_an_enable_timeout():
+    with open_session("virtual", amplifier_options={"mv_good_delay": 1.0},
+                      adapter_options={"enable_timeout": 0.1}) as s:
+        run = s.run(0.2)
+    (t_disable, reason), = run.disables
+    assert reason == "enable timeout: amplifiers not on after 0.1 s"
+    assert t_disable == pytest.approx(0.101, abs=1.5 * T)
+    assert run.adapter["disables"] == {"enable timeout": 1}
+
+
+def test_a_safety_trip_is_named_in_the_disable_reason():
+    with open_session("virtual") as s:
+        def hook(k, t):
+            if k == 100:
+                s.amplifier.inject_current_fault(1, 1.0)
+        run = s.run(0.3, hook=hook)
+    t_trip, kind, channel = run.trips[0]       # later: the watchdog, once the host is silent
+    assert (kind, channel) == ("safety", 1)
+    (t_disable, reason), = run.disables
+    assert reason == "amplifier off: safety disable mask 0x1"
+    assert t_disable == pytest.approx(t_trip + T)
