@@ -64,9 +64,9 @@ def _functions(*names: str) -> tuple[str, ...]:
 
 H = "tests/hil/"
 MODULES: dict[str, Module] = {
-    "sequence": Module("fgds_fmu/hil/sequence.py",
+    "sequence": Module("fgds_fmu/hil/wire/sequence.py",
                        (H + "test_hil_sequence.py", H + "test_sequence_mutants.py")),
-    "crc": Module("fgds_fmu/hil/crc.py",
+    "crc": Module("fgds_fmu/hil/wire/crc.py",
                   (H + "test_hil_crc.py", H + "test_crc_mutants.py")),
     "watchdog": Module(
         "fgds_fmu/hil/amplifier.py",
@@ -79,13 +79,13 @@ MODULES: dict[str, Module] = {
          H + "test_adapter_mutants.py"),
         _methods("ControllerAdapter", "control", "_supervise", "disable", "re_enable",
                  "_step_controller")),
-    "can_codec": Module("fgds_fmu/hil/can_codec.py",
+    "can_codec": Module("fgds_fmu/hil/wire/can_codec.py",
                         (H + "test_hil_can_codec.py", H + "test_hil_can_dbc.py",
                          H + "test_codec_mutants.py")),
-    "eth_codec": Module("fgds_fmu/hil/eth_codec.py",
+    "eth_codec": Module("fgds_fmu/hil/wire/eth_codec.py",
                         (H + "test_hil_eth_codec.py", H + "test_hil_dvrk_captures.py",
                          H + "test_hil_fpga_firmware.py", H + "test_codec_mutants.py")),
-    "fw_packet": Module("fgds_fmu/hil/fw_packet.py",
+    "fw_packet": Module("fgds_fmu/hil/wire/fw_packet.py",
                         (H + "test_hil_fpga_firmware.py", H + "test_hil_dvrk_captures.py",
                          H + "test_hil_eth_codec.py", H + "test_codec_mutants.py")),
     "theorem1": Module(

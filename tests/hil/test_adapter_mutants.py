@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fgds_fmu.hil.can_codec import ChannelCommand, QlaCanCodec
+from fgds_fmu.hil.wire.can_codec import ChannelCommand, QlaCanCodec
 from fgds_fmu.hil.session import open_session
 from fgds_fmu.hil.transport import CanTransport
 from fgds_fmu.trajectory import SinusoidTrajectory

@@ -1,13 +1,13 @@
 """CRC: the table generator checked as a function, against bit-by-bit long division.
 
-The CRC-8 table is built once at import (``fgds_fmu.hil.crc._crc8_table``), so no test
+The CRC-8 table is built once at import (``fgds_fmu.hil.wire.crc._crc8_table``), so no test
 of ``crc8_sae_j1850`` executes the generator; here it is called directly, for the
 protocol's polynomial and for two others, so that a generator right only for 0x1D (or
 only for the bytes the other tests happen to send) cannot pass.
 """
 import pytest
 
-from fgds_fmu.hil import crc
+from fgds_fmu.hil.wire import crc
 
 
 def _register_after_one_byte(poly: int, byte: int) -> int:

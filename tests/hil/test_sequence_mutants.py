@@ -1,13 +1,13 @@
 """Sequence tracking: the window edges and counters that mutation testing found unpinned.
 
-Each test states a property of ``fgds_fmu.hil.sequence`` that a plausible slip in the code
+Each test states a property of ``fgds_fmu.hil.wire.sequence`` that a plausible slip in the code
 (an off-by-one window, a wrong default, a counter overwritten instead of incremented)
 would break; ``docs/mutation_testing.md`` lists the mutants they kill and the ones that
 change nothing observable.
 """
 import pytest
 
-from fgds_fmu.hil.sequence import SeqClass, SequenceCounter, SequenceTracker
+from fgds_fmu.hil.wire.sequence import SeqClass, SequenceCounter, SequenceTracker
 
 NEW, DUP, STALE = SeqClass.NEW, SeqClass.DUPLICATE, SeqClass.STALE
 
