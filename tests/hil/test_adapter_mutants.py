@@ -139,3 +139,20 @@ def test_a_safety_trip_is_named_in_the_disable_reason():
     (t_disable, reason), = run.disables
     assert reason == "amplifier off: safety disable mask 0x1"
     assert t_disable == pytest.approx(t_trip + T)
+
+
+def test_amplifiers_switched_off_by_someone_else_are_named_by_their_mask():
+    """Board power cut from outside the adapter (another host, an E-stop): no watchdog
+    timeout and no safety disable, so the reason names the enabled mask."""
+    from fgds_fmu.hil.links.base import BoardRequest
+
+    with open_session("virtual") as s:
+        amp = s.amplifier
+
+        def hook(k, t):
+            if k == 100:
+                amp._apply_board(amp._board(None), BoardRequest(power=False))
+        run = s.run(0.2, hook=hook)
+    (t_disable, reason), = run.disables
+    assert reason == "amplifier off: enabled mask 0x0"
+    assert t_disable == pytest.approx(0.1 + T, abs=1.5 * T)
