@@ -35,6 +35,7 @@ import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 WORK = REPO / "mutants"
@@ -166,7 +167,7 @@ def measure(name: str, m: Module, timeout: int, jobs: int, show: bool,
     if previous is not None:
         killed += previous["killed"]
         total = previous["total"]
-    summary = {"module": name, "file": m.path, "functions": list(m.functions),
+    summary: dict[str, Any] = {"module": name, "file": m.path, "functions": list(m.functions),
                "tests": list(m.tests), "mutmut_exit": rc, "total": total,
                "retested": previous is not None and len(keys),
                "killed": killed, "survived": survived, "no_tests": no_tests,
