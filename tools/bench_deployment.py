@@ -57,9 +57,14 @@ def run_adapter(rate: float, seconds: float, rt_priority: int | None) -> dict:
     finally:
         amp.kill()
         amp.wait()
-    if out.returncode:
+    # Exit 1 with the statistics on stdout: the adapter disabled the loop (a result of the
+    # run, reported in the table); anything else is a failure of the bench.
+    try:
+        d = json.loads(out.stdout) if out.returncode in (0, 1) else None
+    except json.JSONDecodeError:
+        d = None
+    if d is None:
         raise SystemExit(f"bench_deployment: fgds adapter failed: {out.stderr.strip()}")
-    d = json.loads(out.stdout)
     t = d["timing"]
     return {"side": "fgds adapter", "cycles": t["cycles"],
             "overrun_percent": t["schedule"]["overrun_percent"],
@@ -123,6 +128,11 @@ def main(argv=None) -> int:
               f"{rows[0]['overrun_percent'] / rows[1]['overrun_percent']:.2f}")
     elif len(rows) == 2:
         print("overrun ratio adapter / library: library had no overrun")
+    disabled = [r["side"] for r in rows if r["end"] != "ran to the end" or r["feedback_losses"]]
+    if disabled:
+        print(f"bench_deployment: the loop did not run to the end on: {', '.join(disabled)}",
+              file=sys.stderr)
+        return 1
     return 0
 
 
