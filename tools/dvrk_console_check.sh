@@ -31,7 +31,9 @@
 # emulator time per datagram; default 1), FGDS (default .venv/bin/fgds), MOVE_AFTER (s after
 # HOMED when the driver sends a move_jp; default: no move) and MOVE (its offsets of the
 # first joints, rad or m, comma-separated; default 0.2,0.1,0.02), MOVE_TOLERANCE (largest
-# distance to the goal at the end that passes, rad or m; default 0.005).
+# distance of those joints to the goal at the end that passes, rad or m; default 0.01: far
+# inside the console's own limit, p_measured_setpoint_tolerance of its PID configuration,
+# 0.5 rad / 0.5 rad / 0.05 m for joints 1-3, beyond which the console itself faults).
 # Needs root (unshare -n), ip, timeout. The console's clean shutdown may crash (exit 139,
 # in mtsTask::CleanupInternal): its exit status is printed, not judged.
 # Exit status: 0 if PSM1 reached HOMED and was still HOMED (no fault) at the end, and, with
@@ -56,7 +58,7 @@ driver=${DRIVER:-$lib_dir/libfgds_dvrk_driver.so}
 io_config=${IO_CONFIG:-$here/interfaces/sawRobotIO1394-PSM1-fgds.json}
 run_seconds=${RUN_SECONDS:-40}
 home_after=${HOME_AFTER:-3}
-move_tolerance=${MOVE_TOLERANCE:-0.005}
+move_tolerance=${MOVE_TOLERANCE:-0.01}
 if [ -n "${MOVE_AFTER:-}" ]; then
     export FGDS_DRIVER_MOVE_AFTER=$MOVE_AFTER
     [ -n "${MOVE:-}" ] && export FGDS_DRIVER_MOVE=$MOVE
