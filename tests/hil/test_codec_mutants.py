@@ -10,9 +10,11 @@ from __future__ import annotations
 import pytest
 
 from fgds_fmu.hil.wire import can_codec as cc
+from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.wire.can_codec import (AdcFeedback, BoardControl, ChannelCommand,
                                          ControlMode, EncoderFeedback, FrameError,
                                          QlaCanCodec, Status, Timestamp)
+from fgds_fmu.hil.wire.eth_codec import PacketError
 
 BOARD = 6   # PSM1 board 6, the board the DBC is written for
 
@@ -224,3 +226,230 @@ def test_can_decode_rejection_texts(codec, ref):
     with pytest.raises(TypeError) as type_err:
         codec.decode(command_id, "abcdefgh")
     assert str(type_err.value) == "data must be bytes or bytearray, not str"
+
+
+# --- FireWire framing (fw_packet): byte-exact against EthBasePort / EthernetIO.v ----------
+
+_HOST_Q1 = 0xFFD0 << 16          # local bus 0x3FF, host node 0x10
+
+
+def _q(*quadlets: int) -> bytes:
+    return b"".join(q.to_bytes(4, "big") for q in quadlets)
+
+
+def _crc(ref, data: bytes) -> bytes:
+    return ref.crc32(data).to_bytes(4, "big")
+
+
+def _pkt_error(decode, packet, **kw) -> PacketError:
+    with pytest.raises(PacketError) as err:
+        decode(packet, **kw)
+    return err.value
+
+
+def test_fw_request_encodings_are_byte_exact(ref):
+    """q0 = (0x3FF << 6 | node) << 16 | tl << 10 | tcode << 4; q1 = 0xFFD0 << 16 | addr hi."""
+    head = _q(0xFFC6 << 16 | 5 << 10 | fw.QREAD << 4, _HOST_Q1 | 0x1234, 0x89ABCDEF)
+    assert fw.encode_quadlet_read(6, 5, 0x1234_89ABCDEF, no_forward=True,
+                                  bus_generation=7) == b"\x01\x07" + head + _crc(ref, head)
+    head = _q(0xFFFF << 16 | 0x3F << 10 | fw.QWRITE << 4, _HOST_Q1 | 0xFFFF, 0xFFFFFFFF,
+              0xFFFFFFFF)
+    assert fw.encode_quadlet_write(0x3F, 0x3F, (1 << 48) - 1, 0xFFFFFFFF, no_forward=False,
+                                   bus_generation=0xFF) == b"\x00\xff" + head + _crc(ref, head)
+    head = _q(0xFFC0 << 16 | fw.BREAD << 4, _HOST_Q1, 0, 4 << 16)
+    assert fw.encode_block_read(0, 0, 0, 4, no_forward=False) == b"\0\0" + head + _crc(ref, head)
+    data = bytes(range(256)) * (fw.MAX_DATA_BYTES // 256)
+    head = _q(0xFFC7 << 16 | 1 << 10 | fw.BWRITE << 4, _HOST_Q1, 0x10, fw.MAX_DATA_BYTES << 16)
+    assert fw.encode_block_write(7, 1, 0x10, data, no_forward=True) == (
+        b"\x01\x00" + head + _crc(ref, head) + data + _crc(ref, data))
+    assert len(data) == fw.MAX_DATA_BYTES
+    assert len(fw.encode_block_read(1, 1, 0, fw.MAX_DATA_BYTES, no_forward=True)) == 22
+
+
+@pytest.mark.parametrize("call, text", [
+    (lambda: fw.encode_quadlet_read(0x40, 0, 0, no_forward=True), "node must be 0..63, got 64"),
+    (lambda: fw.encode_quadlet_read(-1, 0, 0, no_forward=True), "node must be 0..63, got -1"),
+    (lambda: fw.encode_quadlet_read(0, 0x40, 0, no_forward=True),
+     "transaction label must be 0..63, got 64"),
+    (lambda: fw.encode_quadlet_read(0, -1, 0, no_forward=True),
+     "transaction label must be 0..63, got -1"),
+    (lambda: fw.encode_quadlet_read(0, 0, 1 << 48, no_forward=True),
+     "address 0x1000000000000 is not a 48-bit 1394 offset"),
+    (lambda: fw.encode_quadlet_read(0, 0, -1, no_forward=True),
+     "address -0x1 is not a 48-bit 1394 offset"),
+    (lambda: fw.encode_quadlet_read(0, 0, 0, no_forward=True, bus_generation=256),
+     "bus generation must be 0..255, got 256"),
+    (lambda: fw.encode_quadlet_read(0, 0, 0, no_forward=True, bus_generation=-1),
+     "bus generation must be 0..255, got -1"),
+    (lambda: fw.encode_quadlet_write(0, 0, 0, 1 << 32, no_forward=True),
+     "quadlet value 4294967296 is not 32-bit"),
+    (lambda: fw.encode_quadlet_write(0, 0, 0, -1, no_forward=True),
+     "quadlet value -1 is not 32-bit"),
+    (lambda: fw.encode_block_read(0, 0, 0, 0, no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+    (lambda: fw.encode_block_read(0, 0, 0, 2052, no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+    (lambda: fw.encode_block_read(0, 0, 0, 6, no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+    (lambda: fw.encode_block_write(0, 0, 0, b"", no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+    (lambda: fw.encode_block_write(0, 0, 0, bytes(2052), no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+    (lambda: fw.encode_block_write(0, 0, 0, bytes(6), no_forward=True),
+     "block length must be a multiple of 4 in 4..2048"),
+])
+def test_fw_encode_rejects_values_just_out_of_range(call, text):
+    with pytest.raises(ValueError) as err:
+        call()
+    assert str(err.value) == text
+
+
+def test_fw_decode_request_fields(ref):
+    req = fw.decode_request(fw.encode_quadlet_write(0x3F, 0x2A, 0xABCD_12345678, 0xCAFEF00D,
+                                                    no_forward=True, bus_generation=9))
+    assert req == fw.FwRequest(True, 9, 0x3F, 0x2A, fw.QWRITE, fw.HOST_NODE, 0xABCD_12345678,
+                               0xCAFEF00D, None, None)
+    req = fw.decode_request(bytearray(fw.encode_quadlet_read(1, 2, 3, no_forward=False)))
+    assert req == fw.FwRequest(False, 0, 1, 2, fw.QREAD, fw.HOST_NODE, 3, None, None, None)
+    req = fw.decode_request(fw.encode_block_read(4, 3, 0x10, 2048, no_forward=True))
+    assert (req.tcode, req.length, req.block, req.data) == (fw.BREAD, 2048, None, None)
+    req = fw.decode_request(fw.encode_block_write(5, 4, 0, bytes(range(8)), no_forward=True),
+                            strict=True)
+    assert (req.tcode, req.length, req.block) == (fw.BWRITE, 8, bytes(range(8)))
+
+
+def _zero_crcs(packet: bytes, *offsets: int) -> bytes:
+    out = bytearray(packet)
+    for o in offsets:
+        out[o:o + 4] = bytes(4)
+    return bytes(out)
+
+
+def test_fw_decode_request_rejections(ref):
+    qread = fw.encode_quadlet_read(6, 1, 0, no_forward=True)
+    bwrite = fw.encode_block_write(6, 1, 0, bytes(8), no_forward=True)
+    bread = fw.encode_block_read(6, 1, 0, 8, no_forward=True)
+    cases = [
+        (qread[:17], "bad_length", "17 bytes; the shortest request is 18"),
+        (b"\x02" + qread[1:], "bad_control", "reserved control flags 0x02"),
+        (b"\x80" + qread[1:], "bad_control", "reserved control flags 0x80"),
+        (qread[:2] + b"\xff\x7f" + qread[4:], "bad_header", "bus IDs 0x3fd/0x3ff"),
+        (qread[:6] + b"\xff\x3f" + qread[8:], "bad_header", "bus IDs 0x3ff/0x3fc"),
+        (qread + bytes(4), "bad_length", "22 bytes for a qread of 18"),
+        (bread[:18], "bad_length", "18 bytes for a bread of 22"),
+        (bwrite[:25], "bad_length", "25-byte block write"),
+        (bwrite + bytes(4), "bad_length", "38 bytes for a bwrite of 34"),
+        (qread[:13] + bytes([qread[13] ^ 1]) + qread[14:], "bad_header_crc",
+         "qread header CRC mismatch"),
+        (bwrite[:-1] + bytes([bwrite[-1] ^ 1]), "bad_data_crc", "block write data CRC mismatch"),
+    ]
+    # A response tcode (6) in a request, with a correct header CRC.
+    head = _q(0xFFC6 << 16 | fw.QRESPONSE << 4, _HOST_Q1, 0)
+    cases.append((b"\x01\x00" + head + _crc(ref, head), "unknown_tcode",
+                   "tcode 6 (qresponse) in a request"))
+    head = _q(0xFFC6 << 16 | 0xE << 4, _HOST_Q1, 0)
+    cases.append((b"\x01\x00" + head + _crc(ref, head), "unknown_tcode",
+                   "tcode 14 (?) in a request"))
+    for length, extended in ((6, 0), (0, 0), (2052, 0), (8, 1)):
+        head = _q(0xFFC6 << 16 | fw.BREAD << 4, _HOST_Q1, 0, length << 16 | extended)
+        packet = b"\x01\x00" + head + _crc(ref, head)
+        if extended:
+            cases.append((packet, "bad_header", "extended tcode 0x1"))
+        else:
+            cases.append((packet, "bad_data_length", f"block of {length} bytes"))
+    for packet, reason, detail in cases:
+        err = _pkt_error(fw.decode_request, packet)
+        assert (err.reason, str(err)) == (reason, f"{reason}: {detail}"), packet.hex()
+
+    # Zero CRCs, as the host library may leave them, pass unless strict.
+    loose = _zero_crcs(bwrite, 18, len(bwrite) - 4)
+    assert fw.decode_request(loose).block == bytes(8)
+    assert _pkt_error(fw.decode_request, loose, strict=True).reason == "bad_header_crc"
+    assert _pkt_error(fw.decode_request, _zero_crcs(bwrite, len(bwrite) - 4),
+                      strict=True).reason == "bad_data_crc"
+    assert fw.decode_request(_zero_crcs(qread, 14)).tcode == fw.QREAD
+    assert fw.decode_request(_zero_crcs(bread, 18), strict=False).length == 8
+    with pytest.raises(TypeError) as err:
+        fw.decode_request("abc")
+    assert str(err.value) == "packet must be bytes, not str"
+
+
+def test_fw_response_encodings_are_byte_exact(ref):
+    request = fw.decode_request(fw.encode_block_read(6, 0x2B, 0, 8, no_forward=True))
+    block = bytes(range(8))
+    head = _q(0xFFD0 << 16 | 0x2B << 10 | fw.BRESPONSE << 4, 0xFFC6 << 16, 0x1000, 8 << 16)
+    extra = bytes([fw.EXTRA_NOFORWARD, 0x34, 0, 0x56]) + _q(0x1234_5678)
+    packet = fw.encode_response(request, 6, block=block, bus_generation=0x1234, crc=True,
+                                num_packet_error=0x156, fpga_recv_ticks=0x11234,
+                                fpga_total_ticks=0x15678, q2=0x1000)
+    assert packet == head + _crc(ref, head) + block + _crc(ref, block) + extra
+    assert fw.encode_response(request, 0x46, block=block) == (
+        head[:4] + _q(0xFFC6 << 16, 0, 8 << 16) + bytes(4) + block + bytes(4)
+        + bytes([0x10, 0, 0, 0, 0, 0, 0, 0]))
+    quad = fw.decode_request(fw.encode_quadlet_read(6, 3, 0, no_forward=False))
+    head = _q(0xFFD0 << 16 | 3 << 10 | fw.QRESPONSE << 4, 0xFFC6 << 16, 0, 0xDEADBEEF)
+    assert fw.encode_response(quad, 6, data=0xDEADBEEF, crc=True) == (
+        head + _crc(ref, head) + bytes(8))
+    assert fw.encode_response(quad, 6, data=1, extra_flags=0x20)[-8] == 0x20
+    with pytest.raises(ValueError) as err:
+        fw.encode_response(quad, 6)
+    assert str(err.value) == "a response needs data (quadlet) or block"
+
+
+def test_fw_decode_response_fields_and_rejections(ref):
+    request = fw.decode_request(fw.encode_block_read(6, 0x2B, 0, 8, no_forward=True))
+    packet = fw.encode_response(request, 6, block=bytes(range(8)), bus_generation=3, crc=True,
+                                num_packet_error=4, fpga_recv_ticks=5, fpga_total_ticks=6)
+    assert fw.decode_response(bytearray(packet), strict=True) == fw.FwResponse(
+        0x2B, fw.BRESPONSE, 6, 0, None, bytes(range(8)), fw.EXTRA_NOFORWARD, 3, 0, 4, 5, 6)
+    quad = fw.decode_request(fw.encode_quadlet_read(6, 3, 0, no_forward=False))
+    qpacket = fw.encode_response(quad, 9, data=0xDEADBEEF, crc=True)
+    assert fw.decode_response(qpacket, strict=True) == fw.FwResponse(
+        3, fw.QRESPONSE, 9, 0, 0xDEADBEEF, None, 0, 0, 0, 0, 0, 0)
+    # rcode sits at q1 bits 12-15.
+    zero_crc = fw.encode_response(quad, 9, data=0xDEADBEEF)
+    assert fw.decode_response(zero_crc[:6] + b"\x70" + zero_crc[7:]).rcode == 7
+    cases = [
+        (qpacket[:27], "bad_length", "27 bytes; the shortest response is 28"),
+        (b"\xff\x7f" + qpacket[2:], "bad_header", "bus IDs 0x3fd/0x3ff"),
+        (qpacket[:4] + b"\xff\x3f" + qpacket[6:], "bad_header", "bus IDs 0x3ff/0x3fc"),
+        (qpacket + bytes(4), "bad_length", "32-byte quadlet response (28 expected)"),
+        (qpacket[:19] + bytes([qpacket[19] ^ 1]) + qpacket[20:], "bad_header_crc",
+         "quadlet response header CRC mismatch"),
+        (packet[:-1], "bad_data_length", "39-byte block response announcing 8 data bytes"),
+        (packet[:19] + bytes([packet[19] ^ 1]) + packet[20:], "bad_header_crc",
+         "block response header CRC mismatch"),
+        (packet[:31] + bytes([packet[31] ^ 1]) + packet[32:], "bad_data_crc",
+         "block response data CRC mismatch"),
+    ]
+    head = _q(0xFFD0 << 16 | fw.WRESPONSE << 4, 0xFFC6 << 16, 0, 0)
+    cases.append((head + _crc(ref, head) + bytes(8), "unknown_tcode",
+                   "tcode 2 (wresponse) in a response"))
+    head = _q(0xFFD0 << 16 | 0xD << 4, 0xFFC6 << 16, 0, 0)
+    cases.append((head + _crc(ref, head) + bytes(8), "unknown_tcode",
+                   "tcode 13 (?) in a response"))
+    for bad, reason, detail in cases:
+        err = _pkt_error(fw.decode_response, bad)
+        assert (err.reason, str(err)) == (reason, f"{reason}: {detail}"), bad.hex()
+    # Zero CRCs, as the firmware sends them, pass unless strict.
+    loose = fw.encode_response(request, 6, block=bytes(range(8)))
+    assert fw.decode_response(loose).block == bytes(range(8))
+    assert _pkt_error(fw.decode_response, loose, strict=True).reason == "bad_header_crc"
+    half = _zero_crcs(packet, 36 - 8)
+    assert fw.decode_response(half).block == bytes(range(8))
+    assert _pkt_error(fw.decode_response, half, strict=True).reason == "bad_data_crc"
+    qloose = fw.encode_response(quad, 9, data=1)
+    assert fw.decode_response(qloose).data == 1
+    assert _pkt_error(fw.decode_response, qloose, strict=True).reason == "bad_header_crc"
+    with pytest.raises(TypeError):
+        fw.decode_response([0] * 28)
+
+
+@pytest.mark.parametrize("ip, broadcast", [
+    ("10.1.2.3", "10.255.255.255"), ("127.0.0.1", "127.255.255.255"),
+    ("128.1.2.3", "128.1.255.255"), ("191.9.2.3", "191.9.255.255"),
+    ("192.168.1.7", "192.168.1.255"), ("223.1.2.3", "223.1.2.255"),
+    ("224.1.2.3", "255.255.255.255"),
+])
+def test_fw_subnet_broadcast_is_classful(ip, broadcast):
+    assert fw.subnet_broadcast(ip) == broadcast
