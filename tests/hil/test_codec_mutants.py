@@ -453,3 +453,23 @@ def test_fw_decode_response_fields_and_rejections(ref):
 ])
 def test_fw_subnet_broadcast_is_classful(ip, broadcast):
     assert fw.subnet_broadcast(ip) == broadcast
+
+
+def test_fw_quadlet_write_of_zero_and_default_generation():
+    """Writing 0 is a valid quadlet write (it clears a register); the generation defaults
+    to 0, as the library sends it on Ethernet only."""
+    packet = fw.encode_quadlet_write(6, 1, 0, 0, no_forward=True)
+    assert packet[:2] == b"\x01\x00" and packet[14:18] == bytes(4)
+    assert fw.decode_request(packet).data == 0
+    assert fw.encode_block_read(6, 1, 0, 4, no_forward=True)[1] == 0
+    assert fw.encode_block_write(6, 1, 0, bytes(4), no_forward=True)[1] == 0
+
+
+def test_fw_header_only_block_write_is_a_zero_length_block(ref):
+    """26 bytes = control word + header + CRC + data CRC, announcing 0 data bytes: long
+    enough to be framed, so it is refused for its length field, not its size."""
+    head = _q(0xFFC6 << 16 | fw.BWRITE << 4, _HOST_Q1, 0, 0)
+    packet = b"\x01\x00" + head + _crc(ref, head) + bytes(4)
+    assert len(packet) == 26
+    err = _pkt_error(fw.decode_request, packet)
+    assert (err.reason, str(err)) == ("bad_data_length", "bad_data_length: block of 0 bytes")
