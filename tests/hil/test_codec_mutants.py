@@ -4,6 +4,12 @@ CAN (``fgds_fmu.hil.wire.can_codec``): the keyword shortcuts and their inactive 
 byte for byte against the DBC layout; every field's range check on encode, one field at a
 time, with the text that names it; the exact rejection text of every decode check and the
 ID edges 0 and 0x7FF.
+
+FireWire framing (``fgds_fmu.hil.wire.fw_packet``): every request and response encoding
+byte for byte against the host library's and the firmware's layout (``EthBasePort::make_*``,
+``EthernetIO.v``), the edges of every encode check, every decode rejection with its reason
+and text, and the rule that a zero CRC passes unless ``strict`` while a non-zero one is
+checked.
 """
 from __future__ import annotations
 
