@@ -85,3 +85,21 @@ def can_codec():
 @pytest.fixture
 def eth_codec(eth_layout):
     return QlaEthCodec(PSM1_BOARD, layout=eth_layout)
+
+
+@pytest.fixture
+def rig(virtual_channel):
+    """``rig(**amplifier_options)``: a :class:`can_rig.CanRig` on its own virtual channel,
+    closed after the test."""
+    from can_rig import CanRig
+
+    made = []
+
+    def make(**kwargs):
+        r = CanRig(f"{virtual_channel}-{len(made)}", **kwargs)
+        made.append(r)
+        return r
+
+    yield make
+    for r in made:
+        r.close()

@@ -13,7 +13,6 @@ import math
 
 import pytest
 from hil_wire_double import QueueWire
-from test_hil_amplifier import CanRig
 
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
 from fgds_fmu.hil.cli import default_box_config
@@ -21,20 +20,6 @@ from fgds_fmu.hil.io_config import load_io_config
 from fgds_fmu.hil.loop import SimClock
 
 T = 1e-3
-
-
-@pytest.fixture
-def rig(virtual_channel):
-    made = []
-
-    def make(**kwargs):
-        r = CanRig(f"{virtual_channel}-{len(made)}", **kwargs)
-        made.append(r)
-        return r
-
-    yield make
-    for r in made:
-        r.close()
 
 
 def _tick_to(r, t):
