@@ -1,11 +1,10 @@
 #!/usr/bin/env python3
 """Generate ``modelica/PSM.mo``: the PSM plant (joints 1-3) as a Modelica package.
 
-The rigid-body equations are derived here symbolically (sympy, Euler-Lagrange) from the
-same structure as :mod:`fgds_fmu.model.rigid_body` — the modified-DH frames of PSM.json,
-the yaw and pitch bodies, the carriage on the insertion axis and the counterweight
-sliding opposite to it — with every inertial parameter kept symbolic, so the Modelica
-model exposes them as parameters. Friction, springs, end stops, saturation and the
+The rigid-body equations come from the symbolic derivation of ``tools/psm_derivation.py``
+(sympy, Euler-Lagrange, the structure of :mod:`fgds_fmu.model.rigid_body`, shared with the
+closed-form C dynamics of ``tools/gen_dynamics.py``) with every inertial parameter kept
+symbolic, so the Modelica model exposes them as parameters. Friction, springs, end stops, saturation and the
 disturbance are written as in :mod:`fgds_fmu.model.plant`; defaults come from
 :mod:`fgds_fmu.model.parameters`.
 
@@ -24,76 +23,17 @@ import sympy as sp
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
 
-from fgds_fmu.model.kinematics import DH_ROWS, EFFORT_MAX, Q_MAX, Q_MIN, TOOL_OFFSET_DEFAULT  # noqa: E402
+from fgds_fmu.model.kinematics import EFFORT_MAX, Q_MAX, Q_MIN, TOOL_OFFSET_DEFAULT  # noqa: E402
 from fgds_fmu.model.parameters import (  # noqa: E402
     GRAVITY, TRUE_INERTIA, DisturbanceParams, FrictionParams, HardStopParams, SpringParams)
 from fgds_fmu.units import EFFORT  # noqa: E402
+from psm_derivation import BODIES, INERTIA_KEYS, derive  # noqa: E402
 
 OUT = ROOT / "modelica" / "PSM.mo"
-BODIES = ("yaw", "pitch", "carriage", "counterweight")
-INERTIA_KEYS = ("xx", "xy", "xz", "yy", "yz", "zz")
-
-
 #: Effort units of the three joints as Modelica writes them ("N.m"), from the one units table.
 _EFFORT = ", ".join(EFFORT)
-
-def _mdh(alpha, a, theta, d):
-    ca, sa, ct, st = sp.cos(alpha), sp.sin(alpha), sp.cos(theta), sp.sin(theta)
-    return sp.Matrix([[ct, -st, 0, a], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
-
-
-def _exact(x: float):
-    """±pi/2 as the exact symbol (so cos(pi/2) is 0), other values as Rationals-free floats."""
-    for k in (-1, 1):
-        if abs(x - k * float(sp.pi) / 2) < 1e-12:
-            return k * sp.pi / 2
-    return sp.Float(x)
-
-
-def derive():
-    """Symbolic M(q), V(q, q̇), G(q), U(q) in terms of q, q̇ and the body parameters."""
-    q = sp.symbols("q1:4")
-    qd = sp.symbols("qd1:4")
-    g = sp.Symbol("g")
-    cw_com, car_com = sp.Symbol("counterweight_com"), sp.Symbol("carriage_com")
-    (a1, l1, o1, _), (a2, l2, o2, _), (a3, l3, o3, _) = DH_ROWS
-    t1 = _mdh(_exact(a1), l1, q[0] + _exact(o1), 0)
-    t2 = t1 * _mdh(_exact(a2), l2, q[1] + _exact(o2), 0)
-    t3 = t2 * _mdh(_exact(a3), l3, 0, q[2] + o3)
-    t3 = t3 * _mdh(0, 0, 0, car_com)
-    t4 = t2 * _mdh(_exact(a3), l3, 0, cw_com - q[2])  # counterweight: q4 = -q3
-    frames = {"yaw": t1, "pitch": t2, "carriage": t3, "counterweight": t4}
-    # Angular velocity columns: yaw body turns with q1 about z1; the others with q1, q2.
-    z1, z2 = t1[:3, 2], t2[:3, 2]
-    jw = {"yaw": sp.Matrix.hstack(z1, sp.zeros(3, 2)),
-          "pitch": sp.Matrix.hstack(z1, z2, sp.zeros(3, 1))}
-    jw["carriage"] = jw["counterweight"] = jw["pitch"]
-    m_mat = sp.zeros(3, 3)
-    potential = 0
-    params = {}
-    for name in BODIES:
-        # m_* and I_* are the scaled (effective) values; the coms are the parameters.
-        m = sp.Symbol(f"m_{name}")
-        c = sp.Matrix(sp.symbols(f"{name}_c1:4"))
-        ixx, ixy, ixz, iyy, iyz, izz = sp.symbols([f"I_{name}_{k}" for k in INERTIA_KEYS])
-        inertia = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-        params[name] = (m, c, (ixx, ixy, ixz, iyy, iyz, izz))
-        t = frames[name]
-        rot, org = t[:3, :3], t[:3, 3]
-        p = org + rot * c
-        jv = p.jacobian(q)
-        m_mat += m * jv.T * jv + jw[name].T * rot * inertia * rot.T * jw[name]
-        potential += m * g * p[2]
-    m_mat = m_mat.applyfunc(sp.expand)
-    grav = sp.Matrix([sp.diff(potential, qi) for qi in q])
-    # Coriolis/centrifugal vector from the Christoffel symbols of M.
-    dm = [m_mat.diff(qk) for qk in q]
-    v = sp.zeros(3, 1)
-    for i in range(3):
-        v[i] = sum(sp.Rational(1, 2) * (dm[k][i, j] + dm[j][i, k] - dm[i][j, k]) * qd[j] * qd[k]
-                   for j in range(3) for k in range(3))
-    return q, qd, m_mat, v, grav, potential, params
 
 
 def _mo(expr) -> str:

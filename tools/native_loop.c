@@ -3,14 +3,17 @@
  * Gauss-Seidel order as fgds_fmu/cosim/master.py (controller, plant, trajectory), so the
  * cost of the FMUs themselves can be seen without any Python per step.
  *
- * usage: native_loop CONFIG N_STEPS STEP
+ * usage: native_loop CONFIG N_STEPS STEP [breakdown]
  * CONFIG holds, per FMU (trajectory, controller, plant), one line
  *     <binary.so> <guid> <resource-uri>
  * then the value-reference lines, each "<name> <count> <vr>...":
  *     traj_out (12: q_ref, qd_ref, qdd_ref, F_e), ctl_in (18: the same four, then q, qd,
  *     in the controller's input order), ctl_tau (3), plant_tau (3), plant_fe (3),
  *     plant_q0 (3), q0 (3 values: written to plant_q0 before initialization), plant_out (6: q, qd)
- * Prints "us_per_step <x>" and "q_end <q1> <q2> <q3>".
+ * Prints "us_per_step <x>" and "q_end <q1> <q2> <q3>". With "breakdown", each doStep is
+ * also timed on its own and "us_do_step <controller> <plant> <trajectory>" printed, with
+ * "us_timer" (the cost of one clock_gettime pair, already subtracted); the timers add to
+ * us_per_step, so the total comes from a run without them.
  */
 #define _POSIX_C_SOURCE 199309L
 #include <dlfcn.h>
@@ -103,6 +106,22 @@ static int read_vrs(FILE *in, const char *name, fmi2ValueReference *vr, int expe
     return n;
 }
 
+static double elapsed_us(const struct timespec *a, const struct timespec *b) {
+    return (b->tv_sec - a->tv_sec) * 1e6 + (b->tv_nsec - a->tv_nsec) * 1e-3;
+}
+
+/* Run CALL, adding its wall time to spent[SLOT] when timing the breakdown. */
+#define TIMED(SLOT, CALL)                                     \
+    do {                                                      \
+        struct timespec ta_, tb_;                             \
+        if (breakdown) clock_gettime(CLOCK_MONOTONIC, &ta_);  \
+        CALL;                                                 \
+        if (breakdown) {                                      \
+            clock_gettime(CLOCK_MONOTONIC, &tb_);             \
+            spent[SLOT] += elapsed_us(&ta_, &tb_);            \
+        }                                                     \
+    } while (0)
+
 int main(int argc, char **argv) {
     Fmu traj, ctl, plant;
     char so[3][4096], guid[3][256], uri[3][4096];
@@ -111,11 +130,14 @@ int main(int argc, char **argv) {
     long n, k;
     int i;
     struct timespec t0, t1;
+    double spent[3] = {0.0, 0.0, 0.0}, timer = 0.0;
+    int breakdown;
     FILE *in;
-    if (argc != 4) {
-        fprintf(stderr, "usage: %s CONFIG N_STEPS STEP\n", argv[0]);
+    if (argc != 4 && !(argc == 5 && strcmp(argv[4], "breakdown") == 0)) {
+        fprintf(stderr, "usage: %s CONFIG N_STEPS STEP [breakdown]\n", argv[0]);
         return 2;
     }
+    breakdown = argc == 5;
     in = fopen(argv[1], "r");
     if (!in) return 2;
     for (i = 0; i < 3; i++)
@@ -151,18 +173,29 @@ int main(int argc, char **argv) {
         memcpy(ctl_u, traj_y, sizeof traj_y);         /* q_ref, qd_ref, qdd_ref, F_e */
         memcpy(ctl_u + 12, plant_y, sizeof plant_y);  /* q, qd */
         check(ctl.set_real(ctl.c, ctl_in, 18, ctl_u), "controller set", k);
-        check(ctl.do_step(ctl.c, t, h, fmi2True), "controller step", k);
+        TIMED(0, check(ctl.do_step(ctl.c, t, h, fmi2True), "controller step", k));
         check(ctl.get_real(ctl.c, ctl_tau, 3, tau), "controller get", k);
         check(plant.set_real(plant.c, plant_tau, 3, tau), "plant set", k);
         check(plant.set_real(plant.c, plant_fe, 3, traj_y + 9), "plant set", k);
-        check(plant.do_step(plant.c, t, h, fmi2True), "plant step", k);
+        TIMED(1, check(plant.do_step(plant.c, t, h, fmi2True), "plant step", k));
         check(plant.get_real(plant.c, plant_out, 6, plant_y), "plant get", k);
-        check(traj.do_step(traj.c, t, h, fmi2True), "trajectory step", k);
+        TIMED(2, check(traj.do_step(traj.c, t, h, fmi2True), "trajectory step", k));
         check(traj.get_real(traj.c, traj_out, 12, traj_y), "trajectory get", k);
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
     printf("us_per_step %.4f\n", ((t1.tv_sec - t0.tv_sec) * 1e6 + (t1.tv_nsec - t0.tv_nsec) * 1e-3) / n);
     printf("q_end %.17g %.17g %.17g\n", plant_y[0], plant_y[1], plant_y[2]);
+    if (breakdown) {
+        struct timespec a, b;
+        for (k = 0; k < n; k++) {
+            clock_gettime(CLOCK_MONOTONIC, &a);
+            clock_gettime(CLOCK_MONOTONIC, &b);
+            timer += elapsed_us(&a, &b);
+        }
+        timer /= n;
+        printf("us_timer %.4f\n", timer);
+        printf("us_do_step %.4f %.4f %.4f\n", spent[0] / n - timer, spent[1] / n - timer, spent[2] / n - timer);
+    }
     traj.terminate(traj.c);
     ctl.terminate(ctl.c);
     plant.terminate(plant.c);

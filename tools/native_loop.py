@@ -32,16 +32,19 @@ def build_host(out_dir: Path) -> Path:
     return exe
 
 
-def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSControllerNative.fmu"):
-    """µs per macro-step and the final plant position of the C-host run."""
+def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSControllerNative.fmu",
+        fmu_dir: Path = FMUS, breakdown: bool = False):
+    """µs per macro-step and the final plant position of the C-host run (FMUs from
+    ``fmu_dir``); with ``breakdown``, also the µs of each doStep (controller, plant,
+    trajectory), timed one by one, as a third element."""
     from fgds_fmu.trajectory import SinusoidTrajectory
 
     with tempfile.TemporaryDirectory(prefix="fgds_native_loop_") as tmp_name:
         tmp = Path(tmp_name)
         lines, vrs = [], {}
         for name, fmu in (("traj", "Trajectory.fmu"), ("ctl", controller), ("plant", "PSMPlant.fmu")):
-            md = read_model_description(str(FMUS / fmu))
-            unzip = Path(extract(str(FMUS / fmu), unzipdir=tmp / name))
+            md = read_model_description(str(fmu_dir / fmu))
+            unzip = Path(extract(str(fmu_dir / fmu), unzipdir=tmp / name))
             so = unzip / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
             lines.append(f"{so} {md.guid} {(unzip / 'resources').as_uri()}")
             vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
@@ -60,10 +63,13 @@ def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSCont
         config.write_text("\n".join(lines) + "\n")
         exe = build_host(tmp)
         n = int(round(stop_time / step))
-        out = subprocess.run([str(exe), str(config), str(n), repr(step)], check=True, capture_output=True,
-                             text=True).stdout
+        argv = [str(exe), str(config), str(n), repr(step)] + (["breakdown"] if breakdown else [])
+        out = subprocess.run(argv, check=True, capture_output=True, text=True).stdout
     values = dict(line.split(" ", 1) for line in out.strip().splitlines())
-    return float(values["us_per_step"]), [float(v) for v in values["q_end"].split()]
+    us, q_end = float(values["us_per_step"]), [float(v) for v in values["q_end"].split()]
+    if breakdown:
+        return us, q_end, [float(v) for v in values["us_do_step"].split()]
+    return us, q_end
 
 
 def main() -> None:

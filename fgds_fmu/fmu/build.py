@@ -444,11 +444,14 @@ def content_guid(model_description_without_guid: bytes, sources: dict[str, bytes
 
 # -- compile and package ----------------------------------------------------------------
 
-def compile_shared_library(sources_dir: Path, c_files: list[str], output: Path, cc: str = "gcc") -> None:
+def compile_shared_library(sources_dir: Path, c_files: list[str], output: Path, cc: str = "gcc",
+                           defines: tuple[str, ...] = ()) -> None:
     """gcc the C files of ``sources_dir`` (run inside it, so no absolute path reaches the
-    binary) into the shared library ``output``; raises RuntimeError with gcc's messages."""
+    binary) into the shared library ``output``; raises RuntimeError with gcc's messages.
+    ``defines`` are extra ``NAME`` or ``NAME=VALUE`` macros (``-D``)."""
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, f"-I{FMI_HEADERS_DIR}", "-I.", *c_files, "-o", str(output.resolve()), *LIBS]
+    cmd = [cc, *CFLAGS, *(f"-D{d}" for d in defines), f"-I{FMI_HEADERS_DIR}", "-I.", *c_files,
+           "-o", str(output.resolve()), *LIBS]
     proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
@@ -468,8 +471,11 @@ def write_deterministic_zip(files: dict[str, bytes], path: Path) -> None:
     os.replace(tmp, path)
 
 
-def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc") -> Path:
-    """Build ``native/<model>`` into ``out_dir/<model>.fmu`` and return its path."""
+def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", defines: tuple[str, ...] = ()) -> Path:
+    """Build ``native/<model>`` into ``out_dir/<model>.fmu`` and return its path.
+
+    ``defines`` compile a variant (e.g. ``PSM_RIGID_BODY_CRBA``, the spatial-algebra
+    dynamics, for tools/bench_dynamics.py); the shipped FMUs use none."""
     if fmpy.platform != PLATFORM:
         raise RuntimeError(f"binaries are built for {PLATFORM} only (this is {fmpy.platform}); "
                            "compile the FMU's sources/ there with 'fmpy compile'")
@@ -513,7 +519,7 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc") ->
         src.mkdir()
         for name, data in sources.items():
             (src / name).write_bytes(data)
-        compile_shared_library(src, c_files, Path(tmp) / binary, cc)
+        compile_shared_library(src, c_files, Path(tmp) / binary, cc, defines)
         files[binary] = (Path(tmp) / binary).read_bytes()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -28,8 +28,8 @@ void psm_computed_torque(const PsmRigidBody *rb, double tool_offset, const doubl
                          const double a[3], const double f_e[3], double tau[3]) {
     double h[3][3], nle[3];
     int i;
-    /* H a + (V + G) from the CRBA mass matrix and the Newton-Euler bias of psm_rigid_body.c:
-     * the quantity pinocchio's RNEA computes in one pass (RigidBodyModel.inverse_dynamics),
+    /* H a + (V + G) from the terms of psm_rigid_body.h (the generated closed form): the
+     * quantity pinocchio's RNEA computes in one pass (RigidBodyModel.inverse_dynamics),
      * equal up to rounding; evaluated this way so the plant and the controllers share one
      * dynamics code. */
     psm_rigid_body_terms(rb, q, qd, h, nle);

@@ -1,4 +1,6 @@
-/* Spatial-algebra CRBA and RNEA on the 4-joint PSM tree, see psm_rigid_body.h.
+/* The PSM rigid-body terms of psm_rigid_body.h: set-up for both implementations, the
+ * closed form by default and the spatial-algebra CRBA and RNEA on the 4-joint tree with
+ * -DPSM_RIGID_BODY_CRBA.
  *
  * All spatial quantities are expressed in the fixed RCM (base) frame and taken about its
  * origin, which keeps the recursions to plain sums: a motion is (angular, linear velocity
@@ -12,11 +14,106 @@
 
 #define N_BODIES 4
 
+/* closed_form_setup fills p[] body by body: the generated layout must be that one. */
+typedef char psm_cf_layout_check[(PSM_CF_YAW_M == 0 && PSM_CF_PITCH_M == PSM_CF_BODY_STRIDE &&
+                                   PSM_CF_COUNTERWEIGHT_IZZ == PSM_CF_YAW_IZZ + 3 * PSM_CF_BODY_STRIDE &&
+                                   PSM_CF_CARRIAGE_COM == 4 * PSM_CF_BODY_STRIDE) ? 1 : -1];
+
+static const double PI = 3.14159265358979323846;
+
+/* RotX(alpha) RotZ(theta) and the origin of RotX(alpha) TransX(a) RotZ(theta) TransZ(d). */
+static void mdh_placement(double alpha, double a, double theta, double d, Mat3 *rot, double pos[3]) {
+    double ca = cos(alpha), sa = sin(alpha), ct = cos(theta), st = sin(theta);
+    rot->m[0][0] = ct;      rot->m[0][1] = -st;     rot->m[0][2] = 0.0;
+    rot->m[1][0] = ca * st; rot->m[1][1] = ca * ct; rot->m[1][2] = -sa;
+    rot->m[2][0] = sa * st; rot->m[2][1] = sa * ct; rot->m[2][2] = ca;
+    pos[0] = a;
+    pos[1] = -sa * d;
+    pos[2] = ca * d;
+}
+
+/* The closed form's body parameters: the scaled masses and inertias of rb, the centres of
+ * mass as given (the shifts along z3 are parameters of their own there). */
+static void closed_form_setup(PsmRigidBody *rb, const BodyParams bodies[4], double carriage_com,
+                              double counterweight_com, double gravity) {
+    double p[PSM_CF_N_PARAMS];
+    int b;
+    for (b = 0; b < N_BODIES; b++) {
+        /* the block of body b, indexed by the yaw body's offsets */
+        double *pb = &p[PSM_CF_BODY_STRIDE * b];
+        double(*ib)[3] = rb->inertia[b].m;
+        pb[PSM_CF_YAW_M] = rb->mass[b];
+        pb[PSM_CF_YAW_C1] = bodies[b].com[0];
+        pb[PSM_CF_YAW_C2] = bodies[b].com[1];
+        pb[PSM_CF_YAW_C3] = bodies[b].com[2];
+        pb[PSM_CF_YAW_IXX] = ib[0][0];
+        pb[PSM_CF_YAW_IXY] = ib[0][1];
+        pb[PSM_CF_YAW_IXZ] = ib[0][2];
+        pb[PSM_CF_YAW_IYY] = ib[1][1];
+        pb[PSM_CF_YAW_IYZ] = ib[1][2];
+        pb[PSM_CF_YAW_IZZ] = ib[2][2];
+    }
+    p[PSM_CF_CARRIAGE_COM] = carriage_com;
+    p[PSM_CF_COUNTERWEIGHT_COM] = counterweight_com;
+    p[PSM_CF_GRAVITY] = gravity;
+    psm_closed_form_coefficients(p, rb->closed_form);
+}
+
+void psm_rigid_body_setup(PsmRigidBody *rb, const BodyParams bodies[4], double carriage_com,
+                          double counterweight_com, double mass_scale, double counterweight_scale, double gravity) {
+    /* Modified-DH rows (alpha rad, a m, theta offset rad, d offset m) of the joint
+     * placements: DH_ROWS of fgds_fmu/model/kinematics.py. The counterweight slides on the
+     * insertion axis measured from the RCM, so its row has no d offset. */
+    const double rows[N_BODIES][4] = {
+        {PI / 2, 0.0, PI / 2, 0.0},
+        {-PI / 2, 0.0, -PI / 2, 0.0},
+        {PI / 2, 0.0, 0.0, PSM_INSERTION_OFFSET},
+        {PI / 2, 0.0, 0.0, 0.0},
+    };
+    /* InertialParams.scaled: counterweight x (mass_scale * counterweight_scale). */
+    const double scale[N_BODIES] = {mass_scale, mass_scale, mass_scale, mass_scale * counterweight_scale};
+    int b, k;
+    memset(rb, 0, sizeof *rb);
+    for (b = 0; b < N_BODIES; b++) {
+        const BodyParams *body = &bodies[b];
+        const double *in = body->inertia;
+        double s = scale[b], (*ib)[3];
+        mdh_placement(rows[b][0], rows[b][1], rows[b][2], rows[b][3], &rb->placement_rotation[b],
+                      rb->placement_position[b]);
+        rb->mass[b] = body->mass * s;
+        for (k = 0; k < 3; k++) rb->com[b][k] = body->com[k];
+        ib = rb->inertia[b].m;
+        ib[0][0] = in[0] * s;
+        ib[1][1] = in[1] * s;
+        ib[2][2] = in[2] * s;
+        ib[0][1] = ib[1][0] = in[3] * s;
+        ib[0][2] = ib[2][0] = in[4] * s;
+        ib[1][2] = ib[2][1] = in[5] * s;
+    }
+    rb->com[2][2] += carriage_com;
+    rb->com[3][2] += counterweight_com;
+    rb->gravity = gravity;
+    closed_form_setup(rb, bodies, carriage_com, counterweight_com, gravity);
+}
+
+#ifndef PSM_RIGID_BODY_CRBA
+void psm_rigid_body_terms(const PsmRigidBody *rb, const double q[3], const double qd[3], double h[3][3],
+                          double nle[3]) {
+    psm_closed_form_terms(rb->closed_form, q, qd, h, nle);
+}
+
+double psm_rigid_body_energy(const PsmRigidBody *rb, const double q[3], const double qd[3]) {
+    double h[3][3], nle[3], kinetic = 0.0;
+    int r, c;
+    psm_closed_form_terms(rb->closed_form, q, qd, h, nle);
+    for (r = 0; r < 3; r++)
+        for (c = 0; c < 3; c++) kinetic += 0.5 * qd[r] * h[r][c] * qd[c];
+    return kinetic + psm_closed_form_potential(rb->closed_form, q);
+}
+#else
 /* Tree structure of rigid_body.py: parent of each joint (-1 = base) and joint type. */
 static const int PARENT[N_BODIES] = {-1, 0, 1, 1};
 static const int PRISMATIC[N_BODIES] = {0, 0, 1, 1};
-
-static const double PI = 3.14159265358979323846;
 
 typedef struct { double w[3], v[3]; } Motion;
 typedef struct { double n[3], f[3]; } Force;
@@ -83,53 +180,6 @@ static void cross_force(const Motion *a, const Force *f, Force *out) {
     cross(a->v, f->f, t2);
     for (k = 0; k < 3; k++) out->n[k] = t1[k] + t2[k];
     cross(a->w, f->f, out->f);
-}
-
-/* RotX(alpha) RotZ(theta) and the origin of RotX(alpha) TransX(a) RotZ(theta) TransZ(d). */
-static void mdh_placement(double alpha, double a, double theta, double d, Mat3 *rot, double pos[3]) {
-    double ca = cos(alpha), sa = sin(alpha), ct = cos(theta), st = sin(theta);
-    rot->m[0][0] = ct;      rot->m[0][1] = -st;     rot->m[0][2] = 0.0;
-    rot->m[1][0] = ca * st; rot->m[1][1] = ca * ct; rot->m[1][2] = -sa;
-    rot->m[2][0] = sa * st; rot->m[2][1] = sa * ct; rot->m[2][2] = ca;
-    pos[0] = a;
-    pos[1] = -sa * d;
-    pos[2] = ca * d;
-}
-
-void psm_rigid_body_setup(PsmRigidBody *rb, const BodyParams bodies[4], double carriage_com,
-                          double counterweight_com, double mass_scale, double counterweight_scale, double gravity) {
-    /* Modified-DH rows (alpha rad, a m, theta offset rad, d offset m) of the joint
-     * placements: DH_ROWS of fgds_fmu/model/kinematics.py. The counterweight slides on the
-     * insertion axis measured from the RCM, so its row has no d offset. */
-    const double rows[N_BODIES][4] = {
-        {PI / 2, 0.0, PI / 2, 0.0},
-        {-PI / 2, 0.0, -PI / 2, 0.0},
-        {PI / 2, 0.0, 0.0, PSM_INSERTION_OFFSET},
-        {PI / 2, 0.0, 0.0, 0.0},
-    };
-    /* InertialParams.scaled: counterweight x (mass_scale * counterweight_scale). */
-    const double scale[N_BODIES] = {mass_scale, mass_scale, mass_scale, mass_scale * counterweight_scale};
-    int b, k;
-    memset(rb, 0, sizeof *rb);
-    for (b = 0; b < N_BODIES; b++) {
-        const BodyParams *body = &bodies[b];
-        const double *in = body->inertia;
-        double s = scale[b], (*ib)[3];
-        mdh_placement(rows[b][0], rows[b][1], rows[b][2], rows[b][3], &rb->placement_rotation[b],
-                      rb->placement_position[b]);
-        rb->mass[b] = body->mass * s;
-        for (k = 0; k < 3; k++) rb->com[b][k] = body->com[k];
-        ib = rb->inertia[b].m;
-        ib[0][0] = in[0] * s;
-        ib[1][1] = in[1] * s;
-        ib[2][2] = in[2] * s;
-        ib[0][1] = ib[1][0] = in[3] * s;
-        ib[0][2] = ib[2][0] = in[4] * s;
-        ib[1][2] = ib[2][1] = in[5] * s;
-    }
-    rb->com[2][2] += carriage_com;
-    rb->com[3][2] += counterweight_com;
-    rb->gravity = gravity;
 }
 
 /* Joint motion subspaces and body inertias at configuration q, all in the RCM frame. */
@@ -279,3 +329,4 @@ double psm_rigid_body_energy(const PsmRigidBody *rb, const double q[3], const do
     }
     return kinetic + potential;
 }
+#endif

@@ -1,0 +1,149 @@
+"""The generated closed-form dynamics of the native FMUs (fgds_fmu/fmu/native/psm/
+psm_closed_form.c, tools/gen_dynamics.py) against pinocchio and against the spatial-algebra
+CRBA + Newton-Euler C code it replaced (still built with -DPSM_RIGID_BODY_CRBA).
+
+Both C variants are compiled here from the package's sources into small test libraries; the
+FMUs use the default (closed-form) one, which the FMU tests exercise through the plant.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fgds_fmu.model.parameters import GRAVITY, NOMINAL_INERTIA, TRUE_INERTIA, Body, InertialParams
+from fgds_fmu.model.rigid_body import RigidBodyModel
+
+ROOT = Path(__file__).resolve().parents[2]
+NATIVE = ROOT / "fgds_fmu" / "fmu" / "native"
+
+
+class BodyParams(ctypes.Structure):
+    """BodyParams of psm_rigid_body.h."""
+    _fields_ = [("mass", ctypes.c_double), ("com", ctypes.c_double * 3), ("inertia", ctypes.c_double * 6)]
+
+
+def _compile(tmp: Path, name: str, defines: tuple[str, ...]) -> ctypes.CDLL:
+    out = tmp / f"{name}.so"
+    cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC", "-shared",
+           *defines, f"-I{NATIVE / 'src'}", f"-I{NATIVE / 'psm'}",
+           str(NATIVE / "psm" / "psm_rigid_body.c"), str(NATIVE / "psm" / "psm_closed_form.c"),
+           "-o", str(out), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    lib = ctypes.CDLL(str(out))
+    lib.psm_rigid_body_energy.restype = ctypes.c_double
+    return lib
+
+
+@pytest.fixture(scope="module")
+def libs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("closed_form")
+    return {"closed_form": _compile(tmp, "closed_form", ()),
+            "crba": _compile(tmp, "crba", ("-DPSM_RIGID_BODY_CRBA",))}
+
+
+class NativeRigidBody:
+    """psm_rigid_body_setup / _terms / _energy of one compiled variant."""
+
+    def __init__(self, lib, params: InertialParams, mass_scale=1.0, counterweight_scale=1.0, gravity=GRAVITY):
+        self.lib = lib
+        self.buf = ctypes.create_string_buffer(1 << 14)  # PsmRigidBody is ~1.1 kB
+        bodies = (BodyParams * 4)()
+        for i, name in enumerate(("yaw", "pitch", "carriage", "counterweight")):
+            b: Body = getattr(params, name)
+            ii = b.inertia
+            bodies[i] = BodyParams(b.mass, (ctypes.c_double * 3)(*b.com),
+                                   (ctypes.c_double * 6)(ii[0][0], ii[1][1], ii[2][2], ii[0][1], ii[0][2], ii[1][2]))
+        d = ctypes.c_double
+        lib.psm_rigid_body_setup(self.buf, bodies, d(params.carriage_com), d(params.counterweight_com),
+                                 d(mass_scale), d(counterweight_scale), d(gravity))
+
+    def terms(self, q, qd):
+        h, nle = (ctypes.c_double * 9)(), (ctypes.c_double * 3)()
+        self.lib.psm_rigid_body_terms(self.buf, (ctypes.c_double * 3)(*q), (ctypes.c_double * 3)(*qd), h, nle)
+        return np.array(h[:]).reshape(3, 3), np.array(nle[:])
+
+    def energy(self, q, qd) -> float:
+        return self.lib.psm_rigid_body_energy(self.buf, (ctypes.c_double * 3)(*q), (ctypes.c_double * 3)(*qd))
+
+
+def _random_body(rng, body: Body) -> Body:
+    """The body with every parameter perturbed: mass x [0.5, 2], centre of mass +-5 cm, and a
+    random positive definite inertia (products of inertia included), so no term of the
+    derivation is tested only at zero."""
+    a = rng.normal(size=(3, 3)) * 0.01
+    inertia = np.diag(np.abs(np.diag(body.inertia)) + 1e-4) + a @ a.T
+    com = np.array(body.com) + rng.uniform(-0.05, 0.05, 3)
+    return Body(mass=body.mass * rng.uniform(0.5, 2.0), com=tuple(com.tolist()),
+                inertia=tuple(tuple(r) for r in inertia.tolist()))
+
+
+def _random_params(rng) -> InertialParams:
+    p = TRUE_INERTIA
+    return replace(p, yaw=_random_body(rng, p.yaw), pitch=_random_body(rng, p.pitch),
+                   carriage=_random_body(rng, p.carriage), counterweight=_random_body(rng, p.counterweight),
+                   carriage_com=p.carriage_com + rng.uniform(-0.02, 0.02),
+                   counterweight_com=p.counterweight_com + rng.uniform(-0.02, 0.02))
+
+
+def _random_state(rng):
+    q = np.array([rng.uniform(-1.6, 1.6), rng.uniform(-0.9, 0.9), rng.uniform(-0.05, 0.30)])
+    qd = rng.normal(scale=[2.0, 2.0, 0.5])
+    return q, qd
+
+
+def _close(a, b, tol=1e-12):
+    """Equal to tol relative to the larger magnitude (and to tol absolute near zero)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    scale = max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(b))))
+    return float(np.max(np.abs(a - b))) <= tol * scale
+
+
+@pytest.mark.parametrize("params_name", ["true", "nominal", "random"])
+def test_closed_form_equals_pinocchio_and_crba(libs, params_name):
+    """H and V + G of the closed form agree with pinocchio's CRBA/RNEA and with the C
+    spatial-algebra code to 1e-12 at 200 random states, for the true, the nominal and
+    random (fully populated) parameter sets, with mass and counterweight scaling."""
+    rng = np.random.default_rng(12)
+    for trial in range(4 if params_name == "random" else 1):
+        params = {"true": TRUE_INERTIA, "nominal": NOMINAL_INERTIA}.get(params_name) or _random_params(rng)
+        ms, cs = (1.0, 1.0) if trial == 0 else (rng.uniform(0.7, 1.4), rng.uniform(0.7, 1.4))
+        g = GRAVITY if trial < 2 else rng.uniform(5.0, 12.0)
+        pin_model = RigidBodyModel(params.scaled(ms, cs), g)
+        cf = NativeRigidBody(libs["closed_form"], params, ms, cs, g)
+        crba = NativeRigidBody(libs["crba"], params, ms, cs, g)
+        for _ in range(50):
+            q, qd = _random_state(rng)
+            h_ref, n_ref = pin_model.mass_matrix(q), pin_model.nonlinear_effects(q, qd)
+            e_ref = pin_model.kinetic_energy(q, qd) + pin_model.potential_energy(q)
+            for impl in (cf, crba):
+                h, n = impl.terms(q, qd)
+                assert _close(h, h_ref) and _close(n, n_ref), (params_name, q, qd, h - h_ref, n - n_ref)
+                assert math.isclose(impl.energy(q, qd), e_ref, rel_tol=1e-12, abs_tol=1e-12)
+            h_cf, _ = cf.terms(q, qd)
+            assert np.array_equal(h_cf, h_cf.T)
+
+
+def test_closed_form_detects_a_wrong_parameter(libs):
+    """The comparison above can fail: one centre-of-mass coordinate of the pitch body moved by
+    1 mm changes the closed form's H and G by far more than the tolerance."""
+    rng = np.random.default_rng(3)
+    params = TRUE_INERTIA
+    moved = replace(params, pitch=replace(params.pitch, com=(params.pitch.com[0] + 1e-3, *params.pitch.com[1:])))
+    a, b = NativeRigidBody(libs["closed_form"], params), NativeRigidBody(libs["closed_form"], moved)
+    q, qd = _random_state(rng)
+    (ha, na), (hb, nb) = a.terms(q, qd), b.terms(q, qd)
+    assert not (_close(ha, hb, 1e-6) and _close(na, nb, 1e-6))
+
+
+def test_generated_sources_are_up_to_date():
+    """psm_closed_form.{h,c} are what tools/gen_dynamics.py writes from the derivation."""
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_dynamics.py"), "--check"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
