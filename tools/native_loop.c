@@ -9,7 +9,8 @@
  * then the value-reference lines, each "<name> <count> <vr>...":
  *     traj_out (12: q_ref, qd_ref, qdd_ref, F_e), ctl_in (18: the same four, then q, qd,
  *     in the controller's input order), ctl_tau (3), plant_tau (3), plant_fe (3),
- *     plant_q0 (3), q0 (3 values: written to plant_q0 before initialization), plant_out (6: q, qd)
+ *     plant_q0 (3), q0 (3 values: written to plant_q0 before initialization), plant_out (6: q, qd),
+ *     and optionally "plant_real <n>" then n pairs "<vr> <value>": more plant parameters.
  * Prints "us_per_step <x>" and "q_end <q1> <q2> <q3>". With "breakdown", each doStep is
  * also timed on its own and "us_do_step <controller> <plant> <trajectory>" printed, with
  * "us_timer" (the cost of one clock_gettime pair, already subtracted); the timers add to
@@ -126,6 +127,9 @@ int main(int argc, char **argv) {
     Fmu traj, ctl, plant;
     char so[3][4096], guid[3][256], uri[3][4096];
     fmi2ValueReference traj_out[12], ctl_in[18], ctl_tau[3], plant_tau[3], plant_fe[3], plant_q0[3], plant_out[6];
+    fmi2ValueReference extra_vr[16];
+    double extra_value[16];
+    int n_extra = 0;
     double q0[3], traj_y[12], ctl_u[18], tau[3], plant_y[6], h;
     long n, k;
     int i;
@@ -150,6 +154,11 @@ int main(int argc, char **argv) {
     read_vrs(in, "plant_q0", plant_q0, 3);
     if (fscanf(in, " q0 %lf %lf %lf", &q0[0], &q0[1], &q0[2]) != 3) return 2;
     read_vrs(in, "plant_out", plant_out, 6);
+    if (fscanf(in, " plant_real %d", &n_extra) == 1) {
+        if (n_extra < 0 || n_extra > 16) return 2;
+        for (i = 0; i < n_extra; i++)
+            if (fscanf(in, "%u %lf", &extra_vr[i], &extra_value[i]) != 2) return 2;
+    }
     fclose(in);
     n = atol(argv[2]);
     h = atof(argv[3]);
@@ -158,6 +167,7 @@ int main(int argc, char **argv) {
     load(&ctl, so[1], guid[1], uri[1], "controller");
     load(&plant, so[2], guid[2], uri[2], "plant");
     check(plant.set_real(plant.c, plant_q0, 3, q0), "set q0", -1);
+    if (n_extra) check(plant.set_real(plant.c, extra_vr, (size_t)n_extra, extra_value), "set plant_real", -1);
     check(traj.enter(traj.c), "init", -1);
     check(ctl.enter(ctl.c), "init", -1);
     check(plant.enter(plant.c), "init", -1);

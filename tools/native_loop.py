@@ -33,10 +33,11 @@ def build_host(out_dir: Path) -> Path:
 
 
 def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSControllerNative.fmu",
-        fmu_dir: Path = FMUS, breakdown: bool = False):
+        fmu_dir: Path = FMUS, breakdown: bool = False, plant_params: dict[str, float] | None = None):
     """µs per macro-step and the final plant position of the C-host run (FMUs from
-    ``fmu_dir``); with ``breakdown``, also the µs of each doStep (controller, plant,
-    trajectory), timed one by one, as a third element."""
+    ``fmu_dir``, Real ``plant_params`` set before initialization); with ``breakdown``, also
+    the µs of each doStep (controller, plant, trajectory), timed one by one, as a third
+    element."""
     from fgds_fmu.trajectory import SinusoidTrajectory
 
     with tempfile.TemporaryDirectory(prefix="fgds_native_loop_") as tmp_name:
@@ -59,6 +60,8 @@ def run(stop_time: float = 10.0, step: float = 1e-3, controller: str = "FGDSCont
                   row("plant_fe", "plant", _joint("F_e")), row("plant_q0", "plant", _joint("q0")),
                   "q0 " + " ".join(repr(float(v)) for v in q0),
                   row("plant_out", "plant", _joint("q") + _joint("qd"))]
+        extra = plant_params or {}
+        lines.append(f"plant_real {len(extra)} " + " ".join(f"{vrs['plant'][k]} {float(v)!r}" for k, v in extra.items()))
         config = tmp / "loop.cfg"
         config.write_text("\n".join(lines) + "\n")
         exe = build_host(tmp)

@@ -136,6 +136,7 @@ def derived_constants() -> dict[str, float]:
     * ``PSM_*``: the arm of :mod:`fgds_fmu.model.kinematics` (PSM.json): soft joint limits,
       dVRK velocity and acceleration limits, effort limits ftmax (rad|m, per s, per s2,
       N·m|N), the default tool offset and the insertion DH offset (m);
+    * ``PLANT_INTEGRATOR_*``: the plant's step-control constants (:mod:`fgds_fmu.model.integrator`);
     * ``FGDS_*_BOUND``, ``FGDS_MAX_GAIN_TIMES_PERIOD``: Theorem 1's bounds
       (:mod:`fgds_fmu.control.dynamic_surface`);
     * ``<LAW>_<FIELD>[_1..3]``: the default parameters of every law of the registry with a
@@ -144,7 +145,7 @@ def derived_constants() -> dict[str, float]:
 
     from ..control import dynamic_surface
     from ..control.registry import REGISTRY
-    from ..model import kinematics
+    from ..model import integrator, kinematics
     from ..scenario import Scenario
 
     q0 = Scenario().trajectory.sample(0.0)[0]
@@ -157,6 +158,8 @@ def derived_constants() -> dict[str, float]:
     for name in ("K1_BOUND", "K2_BOUND", "INV_TAU2_BOUND", "MAX_GAIN_TIMES_PERIOD"):
         constants[f"FGDS_{name}"] = float(getattr(dynamic_surface, name))
     constants.update(_plant_constants())
+    for name in ("MIN_PIECE", "EVENT_RESOLUTION", "MAX_GROWTH", "MAX_EVALUATIONS"):
+        constants[f"PLANT_INTEGRATOR_{name}"] = float(getattr(integrator, name))
     constants.update(_nominal_constants())
     for law in REGISTRY.values():
         if law.native_model:

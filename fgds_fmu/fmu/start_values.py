@@ -15,7 +15,8 @@ from .instance import CoSimError
 #: PlantParams fields with a scalar FMU parameter of the same name.
 PLANT_SCALARS = ("mass_scale", "counterweight_scale", "friction_scale", "coulomb_scale", "viscous_scale",
                  "cable_friction_scale", "spring_scale", "hard_stops", "disturbance_amplitude",
-                 "disturbance_frequency_scale", "effort_limits", "gravity", "tool_offset", "substeps")
+                 "disturbance_frequency_scale", "effort_limits", "gravity", "tool_offset", "substeps",
+                 "tolerance")
 
 
 def joint(name: str) -> list[str]:

@@ -14,8 +14,10 @@ controller's nominal model believes.
 * sat(τ): actuator effort limits ftmax (PSM.json), on unless ``effort_limits=False``.
 
 This module is the reference the C plant FMU is checked against, so it is deliberately
-plain: :meth:`PSMPlant.acceleration` is q̈ = f(q, q̇, τ, t), and :meth:`PSMPlant.step` a
-fixed-step RK4 with ``substeps`` sub-steps and τ held over the step (zero-order hold).
+plain: :meth:`PSMPlant.acceleration` is q̈ = f(q, q̇, τ, t), and :meth:`PSMPlant.step`
+advances it over one step with τ held (zero-order hold): ``substeps`` RK4 sub-steps, each
+split further where the error estimate exceeds ``tolerance`` or a joint enters or leaves
+an end stop (:mod:`.integrator`; ``tolerance = 0``: plain fixed-step RK4).
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import pinocchio as pin
 
+from . import integrator
 from .kinematics import EFFORT_MAX, Q_MAX, Q_MIN, TOOL_OFFSET_DEFAULT, tip_jacobian_fast
 from .parameters import (
     GRAVITY,
@@ -36,6 +39,13 @@ from .parameters import (
     SpringParams,
 )
 from .rigid_body import RigidBodyModel, solve_spd3
+
+
+#: Default local error bound of the plant's sub-steps: with it the zero-torque fall of the
+#: default plant stays within 1e-6 rad of a converged reference over 2 s at communication
+#: steps from 1 ms to 20 ms, and the default closed loops at 1 ms never split a sub-step
+#: (tests/test_plant_integrator.py).
+DEFAULT_TOLERANCE = 1e-8
 
 
 @dataclass(frozen=True)
@@ -61,7 +71,8 @@ class PlantParams:
     effort_max: tuple[float, float, float] = tuple(EFFORT_MAX)
     gravity: float = GRAVITY
     tool_offset: float = TOOL_OFFSET_DEFAULT
-    substeps: int = 2  # RK4 sub-steps per step: 2 at 1 ms agree with 16 to 1e-12 (measured)
+    substeps: int = 2  # RK4 sub-steps per step (at least; more where tolerance needs them)
+    tolerance: float = DEFAULT_TOLERANCE  # local error bound per sub-step, x (1 + |q|), (1 + |q̇|); 0 = fixed RK4
 
     def __post_init__(self):
         for f in fields(self):
@@ -78,6 +89,9 @@ class PlantParams:
             raise ValueError(f"plant parameter mass_scale must be > 0, got {self.mass_scale!r}")
         if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1000):
             raise ValueError(f"plant parameter substeps must be an integer in 1..1000, got {self.substeps!r}")
+        if not (isinstance(self.tolerance, (int, float)) and 0 <= self.tolerance < 1):
+            raise ValueError(f"plant parameter tolerance must be in [0, 1) (0 = fixed-step RK4), "
+                             f"got {self.tolerance!r}")
         if any(not (math.isfinite(e) and e > 0) for e in self.effort_max):
             raise ValueError(f"plant parameter effort_max must be finite and > 0, got {self.effort_max!r}")
 
@@ -217,8 +231,9 @@ class PSMPlant:
     def step(self, q, qd, tau, t: float, dt: float, f_e=None):
         """Advance (q, q̇) from t to t + dt under the commanded effort τ held constant.
 
-        Returns (q, q̇, τ_applied) as arrays. RK4 with ``substeps`` equal sub-steps.
-        Raises ValueError for a non-finite state, effort or F_e, or a non-positive step.
+        Returns (q, q̇, τ_applied) as arrays (:mod:`.integrator`).
+        Raises ValueError for a non-finite state, effort or F_e, or a non-positive step, and
+        integrator.StepFailed (a ValueError) when the tolerance needs too many evaluations.
         """
         # One array and one finiteness test on a sum (NaN/inf propagate); the per-input
         # checks only run to name the culprit.
@@ -239,23 +254,9 @@ class PSMPlant:
         if f_e is not None:
             # Jᵀ·F_e is held with τ over the step (the contact force is a sampled input).
             u = (tau_applied - tip_jacobian_fast(x, self.params.tool_offset).T @ _finite3(f_e, "F_e")).tolist()
-        n = self.params.substeps
-        h = dt / n
-        acc = self._acc
-        for i in range(n):
-            ti = t + i * h
-            a1 = acc(x, v, u, ti)
-            x2 = [x[j] + 0.5 * h * v[j] for j in range(3)]
-            v2 = [v[j] + 0.5 * h * a1[j] for j in range(3)]
-            a2 = acc(x2, v2, u, ti + 0.5 * h)
-            x3 = [x[j] + 0.5 * h * v2[j] for j in range(3)]
-            v3 = [v[j] + 0.5 * h * a2[j] for j in range(3)]
-            a3 = acc(x3, v3, u, ti + 0.5 * h)
-            x4 = [x[j] + h * v3[j] for j in range(3)]
-            v4 = [v[j] + h * a3[j] for j in range(3)]
-            a4 = acc(x4, v4, u, ti + h)
-            x = [x[j] + (h / 6.0) * (v[j] + 2 * v2[j] + 2 * v3[j] + v4[j]) for j in range(3)]
-            v = [v[j] + (h / 6.0) * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]) for j in range(3)]
+        p = self.params
+        stops = (self._stop_lo_l, self._stop_hi_l) if p.hard_stops else None
+        x, v, _ = integrator.step(self._acc, x, v, u, t, dt, p.substeps, float(p.tolerance), stops)
         return np.array(x), np.array(v), tau_applied
 
     # -- energy -------------------------------------------------------------------------

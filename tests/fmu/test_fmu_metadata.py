@@ -23,7 +23,7 @@ NAMES = ("FGDSController", "CTMController", "PIDController", "FGDSControllerNati
          "PSMPlant", "Trajectory")
 #: Parameters per FMU, counted from the model descriptions (the README's figures).
 PARAMETERS = {"FGDSController": 17, "FGDSControllerNative": 17, "CTMController": 8, "CTMControllerNative": 8,
-              "PIDController": 20, "PSMPlant": 101, "Trajectory": 42}
+              "PIDController": 20, "PSMPlant": 102, "Trajectory": 42}
 
 
 def _read(name: str, member: str) -> bytes:

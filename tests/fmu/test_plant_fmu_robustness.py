@@ -67,6 +67,8 @@ def test_non_finite_parameter(make_plant):
     ("disturbance_amplitude", -1.0, "disturbance_amplitude = -1 is below its minimum 0"),
     ("substeps", 0, "substeps = 0 is below its minimum 1"),
     ("substeps", 1001, "substeps = 1001 is above its maximum 1000"),
+    ("tolerance", -1e-8, "tolerance = -1e-08 is below its minimum 0"),
+    ("tolerance", 1.0, "tolerance = 1 must be in [0, 1)"),
     ("effort_max[2]", 0.0, "effort_max[2] = 0 must be > 0"),
     ("friction.v_smooth[3]", 0.0, "friction.v_smooth[3] = 0 must be > 0"),
     ("friction.stribeck_velocity", 0.0, "friction.stribeck_velocity = 0 must be > 0"),
@@ -233,3 +235,13 @@ def test_unusable_resource_uri_is_a_warning(make_plant, uri, why):
     assert c  # the plant reads no resources: it still instantiates
     s.fmi2FreeInstance(c)
     assert f'resource location "{uri}" ignored: {why}' in plant.messages(1)
+
+
+def test_a_step_the_tolerance_cannot_meet_is_refused_and_the_state_kept(make_plant):
+    """A tolerance no piece can meet: the step stops after its evaluation budget with
+    fmi2Error and a log line, and the state at t is kept (the PSMPlant.step twin raises
+    integrator.StepFailed)."""
+    plant = make_plant({"tolerance": 1e-300})
+    before = plant.get(["q[1]", "q[2]", "q[3]"])
+    assert_error(plant, plant.slave.doStep, 0.0, 0.5, says="needed more than 100000 evaluations")
+    assert np.array_equal(plant.get(["q[1]", "q[2]", "q[3]"]), before)

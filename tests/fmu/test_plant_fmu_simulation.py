@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 H = 1e-3  # s, communication step
 STATE = [f"q[{i}]" for i in (1, 2, 3)] + [f"qd[{i}]" for i in (1, 2, 3)]
@@ -21,10 +22,17 @@ def scripted_inputs(t: float) -> tuple[list[float], list[float]]:
     return tau, f_e
 
 
-def test_ten_seconds_equal_the_python_step_loop(make_plant, reference_plant):
-    """10 s at 1 ms, stops and disturbance on. Tolerance per state component:
-    |fmu - python| <= 1e-9 * max(1, |python|) (relative above 1 rad or 1 m, absolute below)."""
-    params = {"disturbance_amplitude": 1.0}
+@pytest.mark.parametrize("tolerance, bound", [(0.0, 1e-9), (None, 1e-7)])
+def test_ten_seconds_equal_the_python_step_loop(make_plant, reference_plant, tolerance, bound):
+    """10 s at 1 ms, stops and disturbance on. Bound per state component:
+    |fmu - python| <= bound * max(1, |python|) (relative above 1 rad or 1 m, absolute below).
+
+    With tolerance 0 (fixed-step RK4) the twins differ by rounding only. With the default
+    tolerance the end stops are located as events and sub-steps split on the error
+    estimate; a rounding difference (the C closed-form dynamics against pinocchio) can then
+    move a located crossing or flip a split, which the tolerance (1e-8 per piece) bounds:
+    hence 1e-7 over the run."""
+    params = {"disturbance_amplitude": 1.0} | ({} if tolerance is None else {"tolerance": tolerance})
     start = {"q0[1]": 0.0, "q0[2]": 0.0, "q0[3]": 0.12}  # the homing posture, the scripted efforts' origin
     fmu, ref = make_plant({**params, **start}), reference_plant(params)
     vr_in, vr_out = fmu.vr(INPUTS), fmu.vr(STATE)
@@ -39,7 +47,7 @@ def test_ten_seconds_equal_the_python_step_loop(make_plant, reference_plant):
         expected = np.concatenate([q, qd])
         worst = max(worst, float(np.max(np.abs(fmu.slave.getReal(vr_out) - expected) / np.maximum(1.0, np.abs(expected)))))
         in_stop += bool(np.any(ref.stop(q, np.zeros(3))))
-    assert worst < 1e-9, f"max scaled state difference {worst:.3g}"
+    assert worst < bound, f"max scaled state difference {worst:.3g}"
     assert in_stop > 100  # the run went into the end stops
 
 
@@ -68,3 +76,17 @@ def test_energy_never_rises_with_friction(make_plant):
     e = _energies(make_plant({"qd0[1]": 3.0, "qd0[2]": 3.0, "qd0[3]": 0.5}), 5000)
     assert np.max(np.diff(e)) <= 1e-12
     assert e[-1] < 0.2 * e[0]
+
+
+@pytest.mark.parametrize("dt", [1e-3, 0.02])
+def test_zero_torque_fall_equals_the_python_plant_at_any_step(make_plant, reference_plant, dt):
+    """The 2 s zero-torque fall through the end stops, default settings: the FMU ends where
+    the Python plant does (to 1e-7; tests/test_plant_integrator.py puts the Python plant
+    within 1e-6 of the converged answer at these steps)."""
+    start = {"q0[1]": 0.0, "q0[2]": 0.0, "q0[3]": 0.12}
+    fmu, ref = make_plant(start), reference_plant({})
+    q, qd = np.array([0.0, 0.0, 0.12]), np.zeros(3)
+    for k in range(int(round(2.0 / dt))):
+        q, qd, _ = ref.step(q, qd, np.zeros(3), k * dt, dt)
+        fmu.slave.doStep(k * dt, dt)
+    assert np.max(np.abs(fmu.get(STATE[:3]) - q)) < 1e-7

@@ -11,7 +11,7 @@
 #include "psm_rigid_body.h"
 
 #define MODEL_IDENTIFIER "PSMPlant"
-#define MODEL_DESCRIPTION "da Vinci PSM joints 1-3 (yaw, pitch, insertion): rigid body with counterweight, friction, springs, end stops, effort saturation, disturbance; fixed-step RK4, the parameter substeps sub-steps per communication step, efforts held over the step. The start values run the default scenario of fgds_fmu (q0 = the reference trajectory at t = 0, at rest; PlantParams defaults)"
+#define MODEL_DESCRIPTION "da Vinci PSM joints 1-3 (yaw, pitch, insertion): rigid body with counterweight, friction, springs, end stops, effort saturation, disturbance; RK4, the parameter substeps sub-steps per communication step, each split further where its error estimate exceeds the parameter tolerance or a joint enters or leaves an end stop (tolerance = 0: fixed-step RK4), efforts held over the step. The start values run the default scenario of fgds_fmu (q0 = the reference trajectory at t = 0, at rest; PlantParams defaults)"
 #define DEFAULT_STOP_TIME 10.0
 #define DEFAULT_STEP_SIZE 0.001
 /* Direct feedthrough for ModelStructure/Outputs; every other output depends on the state
@@ -63,6 +63,7 @@ typedef struct {
     double gravity;          /* m/s2 */
     double tool_offset;      /* m */
     fmi2Integer substeps;
+    double tolerance;        /* local error bound per sub-step, relative to 1 + |x| */
     struct { double coulomb[3], viscous[3], v_smooth[3], stribeck_force, stribeck_velocity, cable_viscous; } friction;
     struct { double stiffness[3], offset[3]; } springs;
     BodyParams bodies[4];
@@ -123,7 +124,8 @@ typedef struct {
     X(Real, effort_max[2], "effort_max[3]", parameter, fixed, "N", PSM_EFFORT_MAX_3, 0.0, NOMAX, "actuator effort limit ftmax, insertion (PSM.json, > 0)") \
     X(Real, gravity, "gravity", parameter, fixed, "m/s2", PLANT_GRAVITY, 0.0, NOMAX, "gravitational acceleration along -z of the RCM frame") \
     X(Real, tool_offset, "tool_offset", parameter, fixed, "m", PSM_TOOL_OFFSET, NOMIN, NOMAX, "tool tip along z3 from the frame-3 origin (LND 400006 shaft)") \
-    X(Integer, substeps, "substeps", parameter, fixed, "", 2, 1, 1000, "RK4 sub-steps per communication step (2 at 1 ms agree with 16 to 1e-12)") \
+    X(Integer, substeps, "substeps", parameter, fixed, "", 2, 1, 1000, "RK4 sub-steps per communication step, at least (more where tolerance or an end stop needs them)") \
+    X(Real, tolerance, "tolerance", parameter, fixed, "", PLANT_TOLERANCE, 0.0, NOMAX, "local error bound of each RK4 sub-step, relative to 1 + |q| and 1 + |qd| (< 1; 0 = fixed-step RK4, no end-stop events)") \
     X(Real, friction.coulomb[0], "friction.coulomb[1]", parameter, fixed, "N.m", PLANT_FRICTION_COULOMB_1, 0.0, NOMAX, "Coulomb friction, yaw (WPI 2019)") \
     X(Real, friction.coulomb[1], "friction.coulomb[2]", parameter, fixed, "N.m", PLANT_FRICTION_COULOMB_2, 0.0, NOMAX, "Coulomb friction, pitch (WPI 2019)") \
     X(Real, friction.coulomb[2], "friction.coulomb[3]", parameter, fixed, "N", PLANT_FRICTION_COULOMB_3, 0.0, NOMAX, "Coulomb friction, insertion (WPI 2019)") \

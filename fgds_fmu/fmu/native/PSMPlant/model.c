@@ -2,14 +2,15 @@
  *
  *     H(q) q'' + V(q, q') + G(q) + K q + O + tau_stop(q, q') + tau_f(q') + J(q)^T F_e + F~(t) = sat(tau)
  *
- * with the same operation order as the scalar hot path PSMPlant._acc and the RK4 of
- * PSMPlant.step, so that both agree to rounding (tests/fmu check 1e-9 relative).
+ * with the same operation order as the scalar hot path PSMPlant._acc and the integrator of
+ * PSMPlant.step (integrator.c), so that both agree to rounding (tests/fmu check 1e-9 relative).
  */
 #include <math.h>
 #include <string.h>
 
 #include "derived.h"
 #include "fmu_model.h"
+#include "integrator.h"
 #include "psm_kinematics.h"
 
 /* Soft joint limits (rad, rad, m): Q_MIN/Q_MAX of fgds_fmu/model/kinematics.py (PSM.json), via derived.h. */
@@ -121,6 +122,12 @@ fmi2Status model_validate(ModelInstance *comp) {
             return fmi2Error;
         }
     }
+    if (!(m->tolerance >= 0.0 && m->tolerance < 1.0)) {
+        fmu_log(comp, fmi2Error,
+                "fmi2ExitInitializationMode: parameter tolerance = %g must be in [0, 1) (0 = fixed-step RK4)",
+                m->tolerance);
+        return fmi2Error;
+    }
     if (!(m->friction.stribeck_velocity > 0.0)) {
         fmu_log(comp, fmi2Error, "fmi2ExitInitializationMode: parameter friction.stribeck_velocity = %g must be > 0",
                 m->friction.stribeck_velocity);
@@ -160,37 +167,31 @@ void model_calculate_outputs(ModelData *m) {
     saturate(m, m->tau, m->tau_applied);
 }
 
-/* RK4 with `substeps` equal sub-steps, u held (PSMPlant.step). */
+static void rhs(const void *ctx, const double q[3], const double qd[3], const double u[3], double t,
+                double qdd[3]) {
+    acceleration((const ModelData *)ctx, q, qd, u, t, qdd);
+}
+
+/* `substeps` RK4 sub-steps, split where the error estimate or an end stop needs it
+ * (integrator.c), u held (PSMPlant.step). */
 fmi2Status model_do_step(ModelInstance *comp, double t, double dt) {
     ModelData *m = &comp->state.data;
-    int n = m->substeps, s, j;
-    double h = dt / n, u[3], x[3], v[3];
+    StopRegions stops;
+    double u[3], x[3], v[3];
+    int j;
     saturate(m, m->tau, u);
     psm_add_tip_force(m->q, m->tool_offset, m->f_e, -1.0, u);  /* u = sat(tau) - J^T F_e */
     memcpy(x, m->q, sizeof x);
     memcpy(v, m->qd, sizeof v);
-    for (s = 0; s < n; s++) {
-        double ti = t + s * h, a1[3], a2[3], a3[3], a4[3], x2[3], v2[3], x3[3], v3[3], x4[3], v4[3];
-        acceleration(m, x, v, u, ti, a1);
-        for (j = 0; j < 3; j++) {
-            x2[j] = x[j] + 0.5 * h * v[j];
-            v2[j] = v[j] + 0.5 * h * a1[j];
-        }
-        acceleration(m, x2, v2, u, ti + 0.5 * h, a2);
-        for (j = 0; j < 3; j++) {
-            x3[j] = x[j] + 0.5 * h * v2[j];
-            v3[j] = v[j] + 0.5 * h * a2[j];
-        }
-        acceleration(m, x3, v3, u, ti + 0.5 * h, a3);
-        for (j = 0; j < 3; j++) {
-            x4[j] = x[j] + h * v3[j];
-            v4[j] = v[j] + h * a3[j];
-        }
-        acceleration(m, x4, v4, u, ti + h, a4);
-        for (j = 0; j < 3; j++) {
-            x[j] = x[j] + (h / 6.0) * (v[j] + 2 * v2[j] + 2 * v3[j] + v4[j]);
-            v[j] = v[j] + (h / 6.0) * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]);
-        }
+    stops.enabled = m->hard_stops != 0;
+    memcpy(stops.lo, m->terms.stop_lo, sizeof stops.lo);
+    memcpy(stops.hi, m->terms.stop_hi, sizeof stops.hi);
+    if (plant_integrator_step(rhs, m, x, v, u, t, dt, m->substeps, m->tolerance, &stops) < 0) {
+        fmu_log(comp, fmi2Error,
+                "fmi2DoStep: the plant step at t = %.17g s needed more than %d evaluations "
+                "(tolerance %g too small for it); the state at t is kept",
+                t, (int)PLANT_INTEGRATOR_MAX_EVALUATIONS, m->tolerance);
+        return fmi2Error;
     }
     for (j = 0; j < 3; j++) {
         if (!(isfinite(x[j]) && isfinite(v[j]))) {
