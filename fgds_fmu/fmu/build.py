@@ -1,4 +1,4 @@
-"""Build the native (C) FMI 2.0 co-simulation FMUs of :mod:`fgds_fmu.fmu`.
+"""Build the native (C) FMI 2.0 FMUs of :mod:`fgds_fmu.fmu`: co-simulation, and model exchange for the plant.
 
 A model is a folder ``native/<ModelIdentifier>/`` holding ``config.h`` and its C sources;
 ``native/src`` is the FMI layer all models share (contract: ``native/src/fmu_model.h``).
@@ -83,7 +83,7 @@ ICON_KINDS = {"PSMPlant": "plant", "Trajectory": "trajectory"}
 GENERATED_SOURCES = ("guid.h",)
 
 _TYPES = ("Real", "Integer", "Boolean")
-_CAUSALITIES = ("parameter", "input", "output")
+_CAUSALITIES = ("parameter", "input", "output", "local")
 _VARIABILITIES = ("fixed", "discrete", "continuous")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 
@@ -116,6 +116,8 @@ class ModelConfig:
     variables: tuple[Variable, ...]
     source_dirs: tuple[str, ...] = ()  # folders of native/ with more sources (MODEL_SOURCE_DIRS)
     variable_step: bool = True  # canHandleVariableCommunicationStepSize
+    model_exchange: bool = False  # MODEL_EXCHANGE 1: a <ModelExchange> interface too
+    event_indicators: int = 0  # N_EVENT_INDICATORS
 
 
 # -- constants from the Python sources ---------------------------------------------------
@@ -269,7 +271,8 @@ def _literal(token: str, type_: str, where: str, constants: dict[str, float]) ->
 _ROW = re.compile(r"^\s*X\((.*)\)\s*(\\?)\s*$")
 _ARG = re.compile(r'\s*("(?:[^"\\]|\\.)*"|[^,"]+?)\s*(?:,|$)')
 _DEFINE = re.compile(r"^#define\s+(MODEL_IDENTIFIER|MODEL_DESCRIPTION|DEFAULT_STOP_TIME|DEFAULT_STEP_SIZE"
-                     r"|MODEL_FEEDTHROUGH|MODEL_SOURCE_DIRS|CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE)\s+(.+?)\s*$")
+                     r"|MODEL_FEEDTHROUGH|MODEL_SOURCE_DIRS|CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE"
+                     r"|MODEL_EXCHANGE|N_STATES|N_EVENT_INDICATORS)\s+(.+?)\s*$")
 
 
 def _split_args(text: str) -> list[str]:
@@ -335,12 +338,25 @@ def read_model_config(model_dir: str | os.PathLike) -> ModelConfig:
     variable_step = defines.get("CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE", "1")
     if variable_step not in ("0", "1"):
         raise ValueError(f"{path}: CAN_HANDLE_VARIABLE_COMMUNICATION_STEP_SIZE must be 0 or 1, got {variable_step}")
+    model_exchange = defines.get("MODEL_EXCHANGE", "0")
+    if model_exchange not in ("0", "1"):
+        raise ValueError(f"{path}: MODEL_EXCHANGE must be 0 or 1, got {model_exchange}")
+    event_indicators = int(defines.get("N_EVENT_INDICATORS", "0"))
+    derivatives = [v for v in variables if v.name.startswith("der(")]
+    if model_exchange == "1":
+        for v in derivatives:
+            state = by_name.get(v.name[4:-1])
+            if not (v.name.endswith(")") and state is not None and v.causality == "local"
+                    and v.variability == "continuous" and state.variability == "continuous"):
+                raise ValueError(f"{path}: {v.name} must be a local continuous derivative of a continuous variable")
+        if len(derivatives) != int(defines.get("N_STATES", "-1")):
+            raise ValueError(f"{path}: N_STATES must equal the number of der(...) variables, {len(derivatives)}")
     return ModelConfig(_c_string(defines["MODEL_IDENTIFIER"], str(path)),
                        _expand_placeholders(_c_string(defines["MODEL_DESCRIPTION"], str(path)), str(path)),
                        float(defines["DEFAULT_STOP_TIME"]),
                        float(defines["DEFAULT_STEP_SIZE"]), feedthrough, tuple(variables),
                        tuple(_c_string(defines.get("MODEL_SOURCE_DIRS", '""'), str(path)).split()),
-                       variable_step == "1")
+                       variable_step == "1", model_exchange == "1", event_indicators)
 
 
 # -- XML --------------------------------------------------------------------------------
@@ -352,14 +368,26 @@ def _to_xml(root: ET.Element) -> bytes:
 
 
 def model_description_xml(config: ModelConfig, guid: str, source_files: list[str]) -> bytes:
-    """FMI 2.0 co-simulation model description of a native model."""
+    """FMI 2.0 model description of a native model: co-simulation, and model exchange for a
+    model with ``MODEL_EXCHANGE 1``."""
     meta = description_attributes()
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": config.identifier, "guid": guid, "description": config.description,
         "author": meta["author"], "version": meta["version"], "copyright": meta["copyright"],
         "license": meta["license"], "generationTool": f"fgds_fmu.fmu.build (fgds-fmu {meta['version']})",
         "generationDateAndTime": meta["generationDateAndTime"], "variableNamingConvention": "structured",
-        "numberOfEventIndicators": "0"})
+        "numberOfEventIndicators": str(config.event_indicators)})
+    if config.model_exchange:
+        # The shared layer's model exchange: no discrete states and no time events, so
+        # fmi2CompletedIntegratorStep never asks for an event.
+        me = ET.SubElement(root, "ModelExchange", {
+            "modelIdentifier": config.identifier, "needsExecutionTool": "false",
+            "completedIntegratorStepNotNeeded": "true", "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "false", "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+        me_files = ET.SubElement(me, "SourceFiles")
+        for name in source_files:
+            ET.SubElement(me_files, "File", {"name": name})
     # Capabilities of the shared layer: any h > 0 unless the model is sampled at one step
     # (others sub-step internally), state = one POD struct (get/set/serialize), no input
     # interpolation, no directional derivatives.
@@ -380,6 +408,7 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
     ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stopTime": repr(config.stop_time),
                                               "stepSize": repr(config.step_size)})
     variables = ET.SubElement(root, "ModelVariables")
+    index = {v.name: v.value_reference + 1 for v in config.variables}  # 1-based ScalarVariable index
     for v in config.variables:
         attrs = {"name": v.name, "valueReference": str(v.value_reference), "description": v.description,
                  "causality": v.causality, "variability": v.variability}
@@ -387,8 +416,12 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
             attrs["initial"] = "exact"
         elif v.causality == "output":
             attrs["initial"] = "exact" if v.variability == "discrete" else "calculated"
+        elif v.causality == "local":
+            attrs["initial"] = "calculated"
         sv = ET.SubElement(variables, "ScalarVariable", attrs)
         typed: dict[str, str] = {}
+        if config.model_exchange and v.name.startswith("der("):
+            typed["derivative"] = str(index[v.name[4:-1]])
         if v.unit:
             typed["unit"] = v.unit
         if v.min is not None:
@@ -400,7 +433,6 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
                 raise ValueError(f"{config.identifier}: variable {v.name} needs a start value, not NOMIN/NOMAX")
             typed["start"] = v.start
         ET.SubElement(sv, v.type, typed)
-    index = {v.name: v.value_reference + 1 for v in config.variables}  # 1-based ScalarVariable index
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")
     calculated = []
@@ -414,7 +446,15 @@ def model_description_xml(config: ModelConfig, guid: str, source_files: list[str
         ET.SubElement(outputs, "Unknown", attrs)
         if v.variability != "discrete":
             calculated.append(v)
-    # Only calculated outputs are initial unknowns; the schema wants at least one Unknown.
+    derivatives = [v for v in config.variables if config.model_exchange and v.name.startswith("der(")]
+    if derivatives:
+        # No dependencies attribute: a derivative may depend on every state and input.
+        ders = ET.SubElement(structure, "Derivatives")
+        for v in derivatives:
+            ET.SubElement(ders, "Unknown", {"index": str(index[v.name])})
+    # Calculated outputs and state derivatives are the initial unknowns (FMI 2.0.4 §2.2.8),
+    # in index order; the schema wants at least one Unknown.
+    calculated = sorted(calculated + derivatives, key=lambda v: v.value_reference)
     if calculated:
         initial = ET.SubElement(structure, "InitialUnknowns")
         for v in calculated:

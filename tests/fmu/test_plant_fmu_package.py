@@ -77,7 +77,15 @@ def test_interface_names_units_and_feedthrough(model_description):
     assert set(deps) == {x.name for x in md.modelVariables if x.causality == "output"}
     for name, d in deps.items():
         assert d == ([f"tau[{name[-2]}]"] if name.startswith("tau_applied") else []), name
-    assert {u.variable.name for u in md.initialUnknowns} == set(deps)
+    # Model exchange: the states q, qd and their derivatives, which are initial unknowns too.
+    states = [f"q[{i}]" for i in (1, 2, 3)] + [f"qd[{i}]" for i in (1, 2, 3)]
+    assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in states]
+    assert [d.variable.derivative.name for d in md.derivatives] == states
+    assert all((v[f"der({x})"].causality, v[f"der({x})"].variability) == ("local", "continuous") for x in states)
+    assert {u.variable.name for u in md.initialUnknowns} == set(deps) | {f"der({x})" for x in states}
+    assert md.numberOfEventIndicators == 6
+    me = md.modelExchange
+    assert me.modelIdentifier == "PSMPlant" and me.canGetAndSetFMUstate and me.canSerializeFMUstate
 
 
 def _python_default(name: str):
@@ -126,7 +134,7 @@ def test_c_start_values_equal_the_model_description(make_plant, model_descriptio
     plant.slave.setupExperiment(startTime=0.0)
     plant.slave.enterInitializationMode()
     for v in model_description.modelVariables:
-        if v.causality == "output":
+        if v.causality in ("output", "local"):  # calculated: no start
             continue
         getter = {"Real": plant.slave.getReal, "Integer": plant.slave.getInteger,
                   "Boolean": plant.slave.getBoolean}[v.type]
@@ -155,4 +163,4 @@ def test_only_the_fmi_functions_and_test_entry_points_are_exported(unzipdir):
     out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
     exported = {line.split()[-1] for line in out.splitlines() if line.split()[1] == "T"}
     assert {n for n in exported if not n.startswith("fmi2")} == {"psm_plant_acceleration", "psm_plant_rigid_body"}
-    assert len({n for n in exported if n.startswith("fmi2")}) == 34  # the whole FMI 2.0 CS API (common + CS)
+    assert len({n for n in exported if n.startswith("fmi2")}) == 44  # the whole FMI 2.0 API (common + CS + ME)

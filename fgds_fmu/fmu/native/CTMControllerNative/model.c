@@ -26,7 +26,8 @@ void model_initialize(ModelData *m) {
     m->next_sample = 0; /* the sample clock starts at t_0 = startTime */
 }
 
-void model_calculate_outputs(ModelData *m) {
+void model_calculate_outputs(ModelData *m, double t) {
+    (void)t; /* outputs follow the state alone */
     (void)m; /* the outputs are held values that only model_do_step changes */
 }
 

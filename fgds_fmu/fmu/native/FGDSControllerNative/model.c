@@ -99,7 +99,8 @@ void model_initialize(ModelData *m) {
     m->next_sample = 0;
 }
 
-void model_calculate_outputs(ModelData *m) {
+void model_calculate_outputs(ModelData *m, double t) {
+    (void)t; /* outputs follow the state alone */
     (void)m; /* the outputs are held values that only model_do_step changes */
 }
 

@@ -19,6 +19,11 @@
 #define MODEL_FEEDTHROUGH "tau_applied[1]: tau[1]; tau_applied[2]: tau[2]; tau_applied[3]: tau[3]"
 /* psm/: the rigid-body dynamics, shared with the native controllers' nominal model. */
 #define MODEL_SOURCE_DIRS "psm"
+/* Model exchange too: the states q, qd (der(q[i]), der(qd[i]) below) and one event
+ * indicator per end-stop boundary, q[i] - stop_lo[i] and stop_hi[i] - q[i]. */
+#define MODEL_EXCHANGE 1
+#define N_STATES 6
+#define N_EVENT_INDICATORS 6
 
 /* Order of ModelData.bodies (parameters.py InertialParams). */
 enum { BODY_YAW, BODY_PITCH, BODY_CARRIAGE, BODY_COUNTERWEIGHT };
@@ -51,6 +56,7 @@ typedef struct {
     double e_mech;           /* J */
     double tau_friction[3];  /* N.m, N.m, N */
     double tau_applied[3];   /* N.m, N.m, N */
+    double der_q[3], der_qd[3]; /* the states' derivatives (rad/s, m/s; rad/s2, m/s2) */
     /* parameters: PlantParams of plant.py, plus the initial state */
     double q0[3], qd0[3];
     double mass_scale, counterweight_scale;
@@ -203,6 +209,12 @@ typedef struct {
     X(Real, disturbance.frequency[2], "disturbance.frequency[3]", parameter, fixed, "1/s", PLANT_DISTURBANCE_FREQUENCY_3, NOMIN, NOMAX, "disturbance frequency in Hz, insertion") \
     X(Real, disturbance.phase[0], "disturbance.phase[1]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_1, NOMIN, NOMAX, "disturbance phase, yaw") \
     X(Real, disturbance.phase[1], "disturbance.phase[2]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_2, NOMIN, NOMAX, "disturbance phase, pitch") \
-    X(Real, disturbance.phase[2], "disturbance.phase[3]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_3, NOMIN, NOMAX, "disturbance phase, insertion")
+    X(Real, disturbance.phase[2], "disturbance.phase[3]", parameter, fixed, "rad", PLANT_DISTURBANCE_PHASE_3, NOMIN, NOMAX, "disturbance phase, insertion") \
+    X(Real, der_q[0], "der(q[1])", local, continuous, "rad/s", 0.0, NOMIN, NOMAX, "derivative of q[1] (= qd[1]), yaw") \
+    X(Real, der_q[1], "der(q[2])", local, continuous, "rad/s", 0.0, NOMIN, NOMAX, "derivative of q[2] (= qd[2]), pitch") \
+    X(Real, der_q[2], "der(q[3])", local, continuous, "m/s", 0.0, NOMIN, NOMAX, "derivative of q[3] (= qd[3]), insertion") \
+    X(Real, der_qd[0], "der(qd[1])", local, continuous, "rad/s2", 0.0, NOMIN, NOMAX, "derivative of qd[1]: the acceleration at the current state, inputs and time, yaw") \
+    X(Real, der_qd[1], "der(qd[2])", local, continuous, "rad/s2", 0.0, NOMIN, NOMAX, "derivative of qd[2]: the acceleration at the current state, inputs and time, pitch") \
+    X(Real, der_qd[2], "der(qd[3])", local, continuous, "m/s2", 0.0, NOMIN, NOMAX, "derivative of qd[3]: the acceleration at the current state, inputs and time, insertion")
 
 #endif

@@ -159,12 +159,22 @@ void model_initialize(ModelData *m) {
     k->cable_viscous = m->friction.cable_viscous * s * m->cable_friction_scale;
 }
 
-void model_calculate_outputs(ModelData *m) {
+/* The effort the joints receive, u = sat(tau) - J^T F_e (PSMPlant.step). */
+static void joint_effort(const ModelData *m, const double q[3], double u[3]) {
+    saturate(m, m->tau, u);
+    psm_add_tip_force(q, m->tool_offset, m->f_e, -1.0, u);
+}
+
+void model_calculate_outputs(ModelData *m, double t) {
+    double u[3];
     int i;
     psm_tip_position(m->q, m->tool_offset, m->x_tip);
     m->e_mech = energy(m, m->q, m->qd);
     for (i = 0; i < 3; i++) m->tau_friction[i] = friction(m, i, m->qd[i]);
     saturate(m, m->tau, m->tau_applied);
+    joint_effort(m, m->q, u);
+    acceleration(m, m->q, m->qd, u, t, m->der_qd);
+    memcpy(m->der_q, m->qd, sizeof m->der_q);
 }
 
 static void rhs(const void *ctx, const double q[3], const double qd[3], const double u[3], double t,
@@ -179,8 +189,7 @@ fmi2Status model_do_step(ModelInstance *comp, double t, double dt) {
     StopRegions stops;
     double u[3], x[3], v[3];
     int j;
-    saturate(m, m->tau, u);
-    psm_add_tip_force(m->q, m->tool_offset, m->f_e, -1.0, u);  /* u = sat(tau) - J^T F_e */
+    joint_effort(m, m->q, u);
     memcpy(x, m->q, sizeof x);
     memcpy(v, m->qd, sizeof v);
     stops.enabled = m->hard_stops != 0;
@@ -205,6 +214,35 @@ fmi2Status model_do_step(ModelInstance *comp, double t, double dt) {
     memcpy(m->q, x, sizeof x);
     memcpy(m->qd, v, sizeof v);
     return fmi2OK;
+}
+
+/* ---- Model exchange ------------------------------------------------------------------ */
+
+void model_get_states(const ModelData *m, double x[]) {
+    memcpy(x, m->q, sizeof m->q);
+    memcpy(x + 3, m->qd, sizeof m->qd);
+}
+
+void model_set_states(ModelData *m, const double x[]) {
+    memcpy(m->q, x, sizeof m->q);
+    memcpy(m->qd, x + 3, sizeof m->qd);
+}
+
+void model_get_derivatives(const ModelData *m, double t, double dx[]) {
+    double u[3];
+    joint_effort(m, m->q, u);
+    memcpy(dx, m->qd, sizeof m->qd);
+    acceleration(m, m->q, m->qd, u, t, dx + 3);
+}
+
+/* Positive inside the travel, negative in an end stop: the contact damper switches where
+ * one changes sign (stop_penetration). Constant without end stops. */
+void model_get_event_indicators(const ModelData *m, double z[]) {
+    int i;
+    for (i = 0; i < 3; i++) {
+        z[i] = m->hard_stops ? m->q[i] - m->terms.stop_lo[i] : 1.0;
+        z[3 + i] = m->hard_stops ? m->terms.stop_hi[i] - m->q[i] : 1.0;
+    }
 }
 
 /* ---- Test entry points: the model functions of plant.py, on an initialized instance ---- */

@@ -116,8 +116,9 @@ static void sample_p2p(ModelData *m, double t) {
     }
 }
 
-void model_calculate_outputs(ModelData *m) {
+void model_calculate_outputs(ModelData *m, double t) {
     int i;
+    (void)t; /* outputs follow the state alone */
     if (m->kind == 1)
         sample_sinusoid(m, m->time);
     else

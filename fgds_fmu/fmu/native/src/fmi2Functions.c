@@ -23,7 +23,7 @@
 #define NOMAX HUGE_VAL
 
 typedef enum { TYPE_Real, TYPE_Integer, TYPE_Boolean } VariableType;
-typedef enum { CAUSALITY_parameter, CAUSALITY_input, CAUSALITY_output } Causality;
+typedef enum { CAUSALITY_parameter, CAUSALITY_input, CAUSALITY_output, CAUSALITY_local } Causality;
 /* No "tunable": models derive constants once, at fmi2ExitInitializationMode. */
 typedef enum { VARIABILITY_fixed, VARIABILITY_discrete, VARIABILITY_continuous } Variability;
 
@@ -112,13 +112,18 @@ static const char *phase_name(Phase phase) {
     case PHASE_STEP_COMPLETE: return "stepComplete";
     case PHASE_TERMINATED: return "terminated";
     case PHASE_ERROR: return "error";
+    case PHASE_EVENT_MODE: return "eventMode";
+    case PHASE_CONTINUOUS_TIME: return "continuousTimeMode";
     }
     return "?";
 }
 
-#define ANY_PHASE (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEP_COMPLETE | PHASE_TERMINATED | PHASE_ERROR)
-#define GET_PHASES (PHASE_INITIALIZATION | PHASE_STEP_COMPLETE | PHASE_TERMINATED | PHASE_ERROR)
-#define SET_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | PHASE_STEP_COMPLETE)
+#define ME_PHASES (PHASE_EVENT_MODE | PHASE_CONTINUOUS_TIME)
+/* the states of an initialized instance, before fmi2Terminate */
+#define RUNNING_PHASES (PHASE_STEP_COMPLETE | ME_PHASES)
+#define ANY_PHASE (PHASE_INSTANTIATED | PHASE_INITIALIZATION | RUNNING_PHASES | PHASE_TERMINATED | PHASE_ERROR)
+#define GET_PHASES (PHASE_INITIALIZATION | RUNNING_PHASES | PHASE_TERMINATED | PHASE_ERROR)
+#define SET_PHASES (PHASE_INSTANTIATED | PHASE_INITIALIZATION | RUNNING_PHASES)
 #define STATUS_PHASES (PHASE_STEP_COMPLETE | PHASE_TERMINATED | PHASE_ERROR)
 
 static fmi2Status fail(ModelInstance *comp, const char *format, ...) FMU_PRINTF(2, 3);
@@ -260,9 +265,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         log_without_instance(functions, instanceName, "fmi2Instantiate: instanceName is empty");
         return NULL;
     }
-    if (fmuType != fmi2CoSimulation) {
-        log_without_instance(functions, instanceName, "fmi2Instantiate: %s supports co-simulation only",
-                             MODEL_IDENTIFIER);
+    if (fmuType != fmi2CoSimulation && !(MODEL_EXCHANGE && fmuType == fmi2ModelExchange)) {
+        log_without_instance(functions, instanceName, "fmi2Instantiate: %s supports %s only", MODEL_IDENTIFIER,
+                             MODEL_EXCHANGE ? "co-simulation and model exchange" : "co-simulation");
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
@@ -280,6 +285,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     comp = (ModelInstance *)functions->allocateMemory(1, sizeof *comp);
     if (!comp) return NULL;
+    comp->type = fmuType;
     comp->logger = functions->logger;
     comp->allocate_memory = functions->allocateMemory;
     comp->free_memory = functions->freeMemory;
@@ -324,7 +330,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
         return fail(comp, "fmi2SetupExperiment: stopTime = %g must be finite and >= startTime = %g", stopTime,
                     startTime);
     if (toleranceDefined)
-        fmu_log(comp, fmi2OK, "fmi2SetupExperiment: tolerance %g ignored (fixed-step integration)", tolerance);
+        fmu_log(comp, fmi2OK, "fmi2SetupExperiment: tolerance %g ignored (the FMU's parameters set its integration)",
+                tolerance);
     comp->state.start_time = startTime;
     comp->state.time = startTime;
     comp->state.last_successful_time = startTime;
@@ -370,13 +377,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     model_initialize(&comp->state.data);
     comp->state.outputs_stale = fmi2True;
     comp->state.last_successful_time = comp->state.time;
-    comp->state.phase = PHASE_STEP_COMPLETE;
+    /* model exchange continues in event mode (FMI 2.0.4 §3.2.3), co-simulation steps */
+    comp->state.phase = comp->type == fmi2ModelExchange ? PHASE_EVENT_MODE : PHASE_STEP_COMPLETE;
     fmu_log(comp, fmi2OK, "fmi2ExitInitializationMode: initialized at t = %.17g s", comp->state.time);
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
-    ModelInstance *comp = enter(c, "fmi2Terminate", PHASE_STEP_COMPLETE);
+    ModelInstance *comp = enter(c, "fmi2Terminate", RUNNING_PHASES);
     if (!comp) return fmi2Error;
     comp->state.phase = PHASE_TERMINATED;
     fmu_log(comp, fmi2OK, "fmi2Terminate at t = %.17g s", comp->state.time);
@@ -417,7 +425,7 @@ static fmi2Status get_values(fmi2Component c, const char *function, VariableType
     s = &comp->state;
     if (s->outputs_stale) {
         if (s->phase == PHASE_INITIALIZATION) model_initialize(&s->data);
-        model_calculate_outputs(&s->data);
+        model_calculate_outputs(&s->data, s->time);
         s->outputs_stale = fmi2False;
     }
     for (i = 0; i < nvr; i++) {
@@ -446,7 +454,9 @@ static fmi2Status set_values(fmi2Component c, const char *function, VariableType
         void *p;
         if (!v) return fmi2Error;
         if (v->causality == CAUSALITY_output) return fail(comp, "%s: %s is an output and cannot be set", function, v->name);
-        if (s->phase == PHASE_STEP_COMPLETE && v->variability == VARIABILITY_fixed)
+        if (v->causality == CAUSALITY_local)
+            return fail(comp, "%s: %s is a local variable and cannot be set", function, v->name);
+        if ((s->phase & RUNNING_PHASES) && v->variability == VARIABILITY_fixed)
             return fail(comp, "%s: fixed parameter %s can only be set before fmi2ExitInitializationMode", function,
                         v->name);
         p = field_of(&s->data, v);
@@ -708,3 +718,114 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     fmu_log(comp, fmi2Discard, "fmi2GetStringStatus: status kind %d not available", (int)s);
     return fmi2Discard;
 }
+
+/* ---- Model exchange (FMI 2.0.4 §3), for a model with MODEL_EXCHANGE 1 ---------------------- */
+#if MODEL_EXCHANGE
+
+/* Check an array argument of a model-exchange call: present and of the model's length. */
+static fmi2Status check_array(ModelInstance *comp, const char *function, const void *array, size_t n, size_t expect,
+                              const char *what) {
+    if (n != expect) return fail(comp, "%s: %s has %u elements, this FMU has %u", function, what, (unsigned)n,
+                                 (unsigned)expect);
+    if (n && !array) return fail(comp, "%s: NULL array argument", function);
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    ModelInstance *comp = enter(c, "fmi2EnterEventMode", ME_PHASES);
+    if (!comp) return fmi2Error;
+    comp->state.phase = PHASE_EVENT_MODE;
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    ModelInstance *comp = enter(c, "fmi2NewDiscreteStates", PHASE_EVENT_MODE);
+    if (!comp) return fmi2Error;
+    if (!info) return fail(comp, "fmi2NewDiscreteStates: eventInfo is NULL");
+    /* No discrete states and no time events: an event only restarts the integration. */
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = fmi2False;
+    info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    ModelInstance *comp = enter(c, "fmi2EnterContinuousTimeMode", PHASE_EVENT_MODE);
+    if (!comp) return fmi2Error;
+    comp->state.phase = PHASE_CONTINUOUS_TIME;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
+    ModelInstance *comp = enter(c, "fmi2CompletedIntegratorStep", PHASE_CONTINUOUS_TIME);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!comp) return fmi2Error;
+    if (!enterEventMode || !terminateSimulation)
+        return fail(comp, "fmi2CompletedIntegratorStep: NULL argument");
+    *enterEventMode = fmi2False;
+    *terminateSimulation = fmi2False;
+    comp->state.last_successful_time = comp->state.time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    ModelInstance *comp = enter(c, "fmi2SetTime", ME_PHASES);
+    if (!comp) return fmi2Error;
+    if (!isfinite(time)) return fail(comp, "fmi2SetTime: time = %g is not finite", time);
+    comp->state.time = time;
+    comp->state.outputs_stale = fmi2True;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    ModelInstance *comp = enter(c, "fmi2SetContinuousStates", ME_PHASES);
+    size_t i;
+    if (!comp || check_array(comp, "fmi2SetContinuousStates", x, nx, N_STATES, "x") != fmi2OK) return fmi2Error;
+    for (i = 0; i < nx; i++)
+        if (!isfinite(x[i]))
+            return fail(comp, "fmi2SetContinuousStates: x[%u] = %g is not finite", (unsigned)i, x[i]);
+    model_set_states(&comp->state.data, x);
+    comp->state.outputs_stale = fmi2True;
+    return fmi2OK;
+}
+
+#define ME_GET_PHASES (ME_PHASES | PHASE_TERMINATED)
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    ModelInstance *comp = enter(c, "fmi2GetContinuousStates", ME_GET_PHASES);
+    if (!comp || check_array(comp, "fmi2GetContinuousStates", x, nx, N_STATES, "x") != fmi2OK) return fmi2Error;
+    model_get_states(&comp->state.data, x);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
+    ModelInstance *comp = enter(c, "fmi2GetDerivatives", ME_GET_PHASES);
+    if (!comp || check_array(comp, "fmi2GetDerivatives", derivatives, nx, N_STATES, "derivatives") != fmi2OK)
+        return fmi2Error;
+    model_get_derivatives(&comp->state.data, comp->state.time, derivatives);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
+    ModelInstance *comp = enter(c, "fmi2GetEventIndicators", ME_GET_PHASES);
+    if (!comp || check_array(comp, "fmi2GetEventIndicators", eventIndicators, ni, N_EVENT_INDICATORS,
+                             "eventIndicators") != fmi2OK)
+        return fmi2Error;
+    model_get_event_indicators(&comp->state.data, eventIndicators);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
+    ModelInstance *comp = enter(c, "fmi2GetNominalsOfContinuousStates", PHASE_INSTANTIATED | ME_GET_PHASES);
+    size_t i;
+    if (!comp || check_array(comp, "fmi2GetNominalsOfContinuousStates", x_nominal, nx, N_STATES, "x_nominal") != fmi2OK)
+        return fmi2Error;
+    for (i = 0; i < nx; i++) x_nominal[i] = 1.0;
+    return fmi2OK;
+}
+
+#endif

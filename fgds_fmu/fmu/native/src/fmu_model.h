@@ -43,16 +43,26 @@
 #define FMU_PRINTF(fmt, args)
 #endif
 
-/* FMI 2.0 co-simulation states (FMI 2.0.4 §4.2.4) that this layer can reach: it never
+/* The FMI 2.0 states this layer can reach: co-simulation (FMI 2.0.4 §4.2.4; it never
  * returns fmi2Pending or fmi2Discard from fmi2DoStep, so stepInProgress, stepFailed and
- * stepCanceled do not occur. Bit flags, so a function's allowed states form a mask. */
+ * stepCanceled do not occur) and, for a model with MODEL_EXCHANGE 1, model exchange's
+ * event and continuous-time modes (§3.2.3). Bit flags, so a function's allowed states form
+ * a mask. */
 typedef enum {
     PHASE_INSTANTIATED = 1 << 0,
     PHASE_INITIALIZATION = 1 << 1,
     PHASE_STEP_COMPLETE = 1 << 2,
     PHASE_TERMINATED = 1 << 3,
-    PHASE_ERROR = 1 << 4
+    PHASE_ERROR = 1 << 4,
+    PHASE_EVENT_MODE = 1 << 5,
+    PHASE_CONTINUOUS_TIME = 1 << 6
 } Phase;
+
+/* A model that also supports model exchange defines MODEL_EXCHANGE 1, N_STATES and
+ * N_EVENT_INDICATORS in its config.h and the model_* exchange hooks below. */
+#ifndef MODEL_EXCHANGE
+#define MODEL_EXCHANGE 0
+#endif
 
 /* Everything fmi2GetFMUstate saves. */
 typedef struct {
@@ -76,6 +86,7 @@ enum {
 
 typedef struct {
     ModelState state;
+    fmi2Type type;        /* fmi2CoSimulation or fmi2ModelExchange, from fmi2Instantiate */
     char *instance_name;
     char *resource_path;  /* decoded local path of the resources/ folder, or NULL */
     fmi2CallbackLogger logger;
@@ -104,11 +115,22 @@ fmi2Status model_validate(ModelInstance *comp);
  * read, so it must not fail on unvalidated parameters (plain arithmetic only). */
 void model_initialize(ModelData *m);
 
-/* Outputs from the current state, inputs and parameters, before any get after a change. */
-void model_calculate_outputs(ModelData *m);
+/* Outputs from the current state, inputs and parameters at time t (s), before any get
+ * after a change. */
+void model_calculate_outputs(ModelData *m, double t);
 
 /* Advance the state from t to t + h (h > 0, t the FMU time, both checked by the layer).
  * On fmi2Error the model must leave the state as it was. */
 fmi2Status model_do_step(ModelInstance *comp, double t, double h);
+
+#if MODEL_EXCHANGE
+/* Model exchange: the N_STATES continuous states x, their derivatives at time t (s) with
+ * the current inputs, and the N_EVENT_INDICATORS event indicators (a sign change of one is
+ * an event), all on an initialized model. */
+void model_get_states(const ModelData *m, double x[]);
+void model_set_states(ModelData *m, const double x[]);
+void model_get_derivatives(const ModelData *m, double t, double dx[]);
+void model_get_event_indicators(const ModelData *m, double z[]);
+#endif
 
 #endif
