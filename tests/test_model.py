@@ -5,7 +5,8 @@ import pytest
 
 from fgds_fmu.model import NOMINAL_INERTIA, TRUE_INERTIA, RigidBodyModel
 from fgds_fmu.model.kinematics import (
-    LIMITS, joint_transforms, mdh_transform, tip_jacobian, tip_jacobian_fast, tip_position, tip_position_fast)
+    LIMITS, joint_transforms, mdh_transform, tip_jacobian, tip_jacobian_fast, tip_position, tip_position_fast,
+    tip_positions)
 from fgds_fmu.model.parameters import GRAVITY
 
 RNG = np.random.default_rng(10)
@@ -29,6 +30,12 @@ def test_dh_rows_are_psm_json():
     ca, sa, ct, st = np.cos(a), np.sin(a), np.cos(t), np.sin(t)
     craig = np.array([[ct, -st, 0, r], [st * ca, ct * ca, -sa, -sa * d], [st * sa, ct * sa, ca, ca * d], [0, 0, 0, 1]])
     np.testing.assert_allclose(mdh_transform(a, r, t, d), craig, atol=1e-15)
+
+
+def test_tip_positions_of_many_rows_equal_the_one_row_closed_form():
+    qs = np.array(list(random_q()))
+    rows = np.array([tip_position_fast(q, 0.3) for q in qs])
+    assert np.array_equal(tip_positions(qs, 0.3), rows)
 
 
 def test_forward_kinematics_closed_form_and_pinocchio_match_the_dh_chain():

@@ -4,7 +4,7 @@ dask worker processes, side by side in one run, through the real ``fgds_fmu.swee
 (planning, batching, streaming, CSV appends included).
 
     python tools/bench_sweep.py [--samples 12] [--controllers fgds,ctm] [--duration 10]
-                                [--backend python|fmu] [--configs local,1,2] [--repeat 1] [--json]
+                                [--backend python|fmu|native] [--configs local,1,2] [--repeat 1] [--json]
 
 Every configuration runs the same samples of the default box. Workers are warmed up
 (imports, pinocchio models, FMU loading) before the clock starts, so the figures are the
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     p.add_argument("--controllers", default="fgds,ctm", help="comma-separated (default fgds,ctm)")
     p.add_argument("--duration", type=float, default=10.0, help="simulated s per run (default 10)")
     p.add_argument("--period", type=float, default=1e-3, help="control period, s (default 0.001)")
-    p.add_argument("--backend", choices=("python", "fmu"), default="python")
+    p.add_argument("--backend", choices=("python", "fmu", "native"), default="python")
     p.add_argument("--batch-size", type=int, help="runs per dask task (default: the sweep's choice)")
     p.add_argument("--configs", default="local,1,2", help="comma-separated: local and/or worker counts")
     p.add_argument("--repeat", type=int, default=1, help="repetitions per configuration, best counts (default 1)")

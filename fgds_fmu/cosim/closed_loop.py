@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.kinematics import tip_position_fast
+from ..model.kinematics import tip_positions
 from ..control.registry import REGISTRY
 from ..fmu.start_values import joint as _joint
 from ..fmu.start_values import plant_parameters, trajectory_parameters
@@ -28,20 +28,27 @@ FMU_DIR = fmu_dir()
 CONTROLLER_FMUS = {law.name: law.fmu_file for law in REGISTRY.values()}
 #: Diagnostic outputs of any law, recorded when the controller FMU has them.
 DIAGNOSTICS = tuple(dict.fromkeys(d for law in REGISTRY.values() for d in law.diagnostics))
-def controller_fmu_path(controller: str, fmu_dir=FMU_DIR) -> Path:
-    """The shipped (pythonfmu) controller FMU of a law of the registry."""
+def controller_fmu_path(controller: str, fmu_dir=FMU_DIR, native: bool = False) -> Path:
+    """The shipped controller FMU of a law of the registry: its pythonfmu FMU, or with
+    ``native`` its C twin (CoSimError for a law without one)."""
     if controller not in CONTROLLER_FMUS:
         raise CoSimError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLER_FMUS)}")
+    if native:
+        file = REGISTRY[controller].native_fmu_file
+        if file is None:
+            with_native = [n for n, law in REGISTRY.items() if law.native_fmu_file]
+            raise CoSimError(f"controller {controller!r} has no native FMU; those with one: {', '.join(with_native)}")
+        return Path(fmu_dir) / file
     return Path(fmu_dir) / CONTROLLER_FMUS[controller]
 
 
 def psm_system(controller_fmu, plant_fmu=FMU_DIR / "PSMPlant.fmu", trajectory_fmu=FMU_DIR / "Trajectory.fmu",
                plant_params: dict | None = None, trajectory_params: dict | None = None,
-               controller_params: dict | None = None) -> CoSimulation:
+               controller_params: dict | None = None, loop: str = "python", cache_fmus: bool = False) -> CoSimulation:
     """Trajectory → controller ↔ plant on a master, every input connected (F_e from the
     trajectory's constant force) and everything of interest recorded, including the
     controller's diagnostics (K1, K2, S1, S2) when its FMU has them."""
-    sim = CoSimulation()
+    sim = CoSimulation(loop, cache_fmus)
     sim.add_fmu("trajectory", trajectory_fmu, trajectory_params)
     sim.add_fmu("controller", controller_fmu, controller_params)
     sim.add_fmu("plant", plant_fmu, plant_params)
@@ -102,7 +109,7 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: flo
     for name in diagnostics:
         values[name] = np.column_stack([d[f"controller.{v}"] for v in _joint(name)])
     # The trajectory FMU has no tip output: the reference tip from q_ref, as the Python loop.
-    values["x_tip_ref"] = np.array([tip_position_fast(q, tool_offset) for q in values["q_ref"]])
+    values["x_tip_ref"] = tip_positions(values["q_ref"], tool_offset)
     if tau2 is not None and "K1" in diagnostics and "K2" in diagnostics:
         from ..control.dynamic_surface import theorem1_margin
 
@@ -114,12 +121,15 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: flo
 
 def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = None,
                  trajectory: dict | None = None, duration: float = 10.0, period: float = 1e-3,
-                 q0=None, qd0=None, fmu_dir=FMU_DIR) -> SimResult:
+                 q0=None, qd0=None, fmu_dir=FMU_DIR, native: bool = False, loop: str = "python",
+                 cache_fmus: bool = False) -> SimResult:
     """The closed loop through the FMUs; the same result layout as ``fgds_fmu.sim.simulate``.
 
     ``plant``: PlantParams or a dict of its fields; ``trajectory``: SinusoidTrajectory
     fields (center, amplitude, frequency, phase) or waypoints/dwell, and F_e (N);
-    ``q0``/``qd0``: initial plant state (default: the reference at t = 0, at rest)."""
+    ``q0``/``qd0``: initial plant state (default: the reference at t = 0, at rest);
+    ``native``: the law's C controller FMU instead of its pythonfmu one; ``loop``: the
+    master's loop, "python" or "c", and ``cache_fmus`` (:class:`CoSimulation`)."""
     from ..trajectory import PointToPointTrajectory, SinusoidTrajectory
 
     traj_settings = dict(trajectory or {})
@@ -130,8 +140,9 @@ def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = No
     q_start = py_traj.sample(0.0)[0] if q0 is None else np.asarray(q0, dtype=float)
     pp = plant_parameters(plant, q_start, np.zeros(3) if qd0 is None else qd0)
     fmu_dir = Path(fmu_dir)
-    sim = psm_system(controller_fmu_path(controller, fmu_dir), fmu_dir / "PSMPlant.fmu", fmu_dir / "Trajectory.fmu",
-                     pp, trajectory_parameters(trajectory), {"period": period})
+    sim = psm_system(controller_fmu_path(controller, fmu_dir, native), fmu_dir / "PSMPlant.fmu",
+                     fmu_dir / "Trajectory.fmu", pp, trajectory_parameters(trajectory), {"period": period}, loop=loop,
+                     cache_fmus=cache_fmus)
     tau2 = parameter_value(sim, "controller", "tau2") if "tau2" in sim.components["controller"].variables else None
     raw = sim.run(stop_time=duration, step=period)
     tool = float(pp.get("tool_offset", PlantParams().tool_offset))

@@ -21,6 +21,7 @@ loaded into this process (fgds_fmu.fmu.instance: check_archive, check_binary).
 """
 from __future__ import annotations
 
+import atexit
 import ctypes
 import math
 import shutil
@@ -53,6 +54,59 @@ class _Component:
     variables: dict = field(default_factory=dict)  # name → ScalarVariable
     feedthrough: set = field(default_factory=set)  # outputs that depend on inputs (or may)
     log: list = field(default_factory=list)
+
+
+#: Parsed model descriptions by (path, size, mtime): a sweep adds the same FMUs for every
+#: run, and parsing the plant's description costs more than its whole 10 s run in C.
+_MD_CACHE: dict[tuple[str, int, int], Any] = {}
+_MD_CACHE_SIZE = 32
+
+
+def _file_key(path: Path) -> tuple[str, int, int]:
+    st = path.stat()
+    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+
+
+def _model_description(path: Path):
+    """fmpy's ModelDescription of the FMU at ``path``, after checking the archive (both
+    cached while the file is unchanged; the master only reads the description)."""
+    key = _file_key(path)
+    md = _MD_CACHE.get(key)
+    if md is None:
+        check_archive(path, "modelDescription.xml", "FMU")
+        md = read_model_description(str(path), validate=False)
+        if len(_MD_CACHE) >= _MD_CACHE_SIZE:
+            _MD_CACHE.pop(next(iter(_MD_CACHE)))
+        _MD_CACHE[key] = md
+    return md
+
+
+#: Extracted FMUs shared by the runs of this process that ask for it (cache_fmus), by
+#: (path, size, mtime); removed at exit.
+_EXTRACTED: dict[tuple[str, int, int], str] = {}
+
+
+def _shared_extraction(path: Path, model_identifier: str) -> str:
+    """The FMU at ``path`` extracted once per process (binary checked once)."""
+    key = _file_key(path)
+    unzipdir = _EXTRACTED.get(key)
+    if unzipdir is None:
+        unzipdir = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_shared_{path.stem}_"))
+        try:
+            check_binary(library_path(unzipdir, model_identifier), path.name)
+        except Exception:
+            shutil.rmtree(unzipdir, ignore_errors=True)
+            raise
+        if not _EXTRACTED:
+            atexit.register(_remove_extracted)
+        _EXTRACTED[key] = unzipdir
+    return unzipdir
+
+
+def _remove_extracted() -> None:
+    for unzipdir in _EXTRACTED.values():
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    _EXTRACTED.clear()
 
 
 @contextmanager
@@ -100,14 +154,25 @@ class CoSimulation:
     >>> sim.connect("controller.tau[1]", "plant.tau[1]")
     """
 
-    def __init__(self):
+    #: Steps per call of the C loop: between calls, signals are delivered (a few ms).
+    C_CHUNK = 2000
+
+    def __init__(self, loop: str = "python", cache_fmus: bool = False):
+        if loop not in ("python", "c"):
+            raise CoSimError(f"loop must be 'python' or 'c', got {loop!r}")
+        #: "python": the loop below; "c": the same plan run by fgds_fmu/cosim/c_loop (built
+        #: with the system's C compiler on first use), bit for bit the same result.
+        self.loop = loop
+        #: Extract each FMU file once per process and keep it for later runs (a sweep's
+        #: worker runs the same FMUs thousands of times), instead of once per run.
+        self.cache_fmus = cache_fmus
         self.components: dict[str, _Component] = {}
         self.connections: list[tuple[str, str, str, str]] = []
         self.recorded: list[tuple[str, str]] = []
-        self._ssp = None  # the extracted SSP this system came from, if any
+        self._ssp: Any = None  # the extracted SSP (ssp.SspSystem) this system came from, if any
 
     @classmethod
-    def from_ssp(cls, path, record: str = "connected") -> "CoSimulation":
+    def from_ssp(cls, path, record: str = "connected", loop: str = "python") -> "CoSimulation":
         """The system of an SSP 1.0 file: its FMUs with the SSD's parameter values, its
         connections, and every connected output recorded (``record="connected"``) or none
         (``record="none"``). The extracted files live until :meth:`close`."""
@@ -119,7 +184,7 @@ class CoSimulation:
             system = read_ssp(path)
         except Exception as exc:  # noqa: BLE001 - fmpy/lxml/zipfile raise many kinds on bad files
             raise CoSimError(f"{path}: not a valid SSP file: {one_line(exc)}") from None
-        sim = cls()
+        sim = cls(loop)
         sim._ssp = system
         try:
             for comp in system.components:
@@ -146,8 +211,7 @@ class CoSimulation:
         if not path.is_file():
             raise CoSimError(f"component {name!r}: no FMU at {path}")
         try:
-            check_archive(path, "modelDescription.xml", "FMU")
-            md = read_model_description(str(path), validate=False)
+            md = _model_description(path)
         except CoSimError as exc:
             raise CoSimError(f"component {name!r}: {exc}") from None
         except Exception as exc:  # noqa: BLE001 - fmpy/lxml raise many kinds on a bad description
@@ -226,9 +290,13 @@ class CoSimulation:
 
     # -- run ----------------------------------------------------------------------------
     def _instantiate(self, comp: _Component, t0: float) -> None:
-        comp.unzipdir = extract(str(comp.path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_{comp.name}_"))
-        check_binary(library_path(comp.unzipdir, comp.md.coSimulation.modelIdentifier), comp.path.name)
-        comp.slave = open_slave(comp.md, comp.unzipdir, comp.name, comp.log)
+        identifier = comp.md.coSimulation.modelIdentifier
+        if self.cache_fmus:
+            unzipdir = _shared_extraction(comp.path, identifier)  # not comp.unzipdir: close() keeps it
+        else:
+            unzipdir = comp.unzipdir = extract(str(comp.path), unzipdir=tempfile.mkdtemp(prefix=f"fgds_{comp.name}_"))
+            check_binary(library_path(unzipdir, identifier), comp.path.name)
+        comp.slave = open_slave(comp.md, unzipdir, comp.name, comp.log)
         comp.slave.setupExperiment(startTime=t0)
         set_start_values(comp.slave, comp.variables, comp.parameters)
         comp.slave.enterInitializationMode()
@@ -302,6 +370,8 @@ class CoSimulation:
         # values at t_k) and at its end (feedthrough outputs computed in the step).
         pre = np.empty((n, len(slots)))
         post = np.empty((n, len(slots)))
+        if self.loop == "c":
+            return self._c_loop(order, plan, values, pre, post, slots, n, h, t0, pending)
         done = 0  # steps completed
         try:
             for k in range(n):
@@ -328,6 +398,42 @@ class CoSimulation:
         except KeyboardInterrupt as exc:
             # Interrupted (Ctrl-C, or a signal handler raising a KeyboardInterrupt): the
             # steps completed so far, for the caller to report and write.
+            exc.partial = self._result(order, pre[:done], post[:done], slots, h, t0)  # type: ignore[attr-defined]  # for the CLI
+            raise
+        return self._result(order, pre, post, slots, h, t0)
+
+    def _c_loop(self, order, plan, values, pre, post, slots, n, h, t0, pending) -> SimResult:
+        """The plan of :meth:`_loop` run by the C loop, :data:`C_CHUNK` steps per call."""
+        from .c_loop import CALLS, LoopComponent, LoopUnavailable, load
+
+        try:
+            lib = load()
+        except LoopUnavailable as exc:
+            raise CoSimError(str(exc)) from None
+        keep = []  # the arrays the C plan points into, alive for the run
+        comps = (LoopComponent * len(plan))()
+        for i, (_name, c, set_real, do_step, get_real, in_vrs, n_in, in_src, in_buf, _in_ptr,
+                out_vrs, n_out, out_ptr) in enumerate(plan):
+            src = np.ascontiguousarray(in_src, dtype=np.int64)
+            keep.append(src)
+            comps[i] = LoopComponent(c, ctypes.cast(set_real, ctypes.c_void_p), ctypes.cast(do_step, ctypes.c_void_p),
+                                     ctypes.cast(get_real, ctypes.c_void_p), ctypes.addressof(in_vrs), n_in,
+                                     src.ctypes.data, in_buf.ctypes.data, ctypes.addressof(out_vrs), n_out,
+                                     ctypes.cast(out_ptr, ctypes.c_void_p))
+        failed, call, status = ctypes.c_int64(), ctypes.c_int64(), ctypes.c_int64()
+        done = 0
+        try:
+            while done < n:
+                k1 = min(n, done + self.C_CHUNK)
+                ran = lib.fgds_loop_run(comps, len(plan), values.ctypes.data, len(slots), pre[done:].ctypes.data,
+                                        post[done:].ctypes.data, done, k1, t0, h, ctypes.byref(failed),
+                                        ctypes.byref(call), ctypes.byref(status))
+                done += ran
+                if done < k1:
+                    self._fail(plan[failed.value][0], CALLS[call.value], t0 + done * h, status.value)
+                if pending:
+                    _deliver(pending)
+        except KeyboardInterrupt as exc:
             exc.partial = self._result(order, pre[:done], post[:done], slots, h, t0)  # type: ignore[attr-defined]  # for the CLI
             raise
         return self._result(order, pre, post, slots, h, t0)

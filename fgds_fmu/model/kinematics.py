@@ -106,6 +106,14 @@ def tip_position_fast(q, tool_offset: float = TOOL_OFFSET_DEFAULT) -> np.ndarray
     return insertion_axis(q[0], q[1]) * (q[2] + DH_ROWS[2][2] + tool_offset)
 
 
+def tip_positions(q: np.ndarray, tool_offset: float = TOOL_OFFSET_DEFAULT) -> np.ndarray:
+    """:func:`tip_position_fast` for every row of an (N, 3) array of joint positions, (N, 3) m."""
+    q = np.asarray(q, dtype=float)
+    s1, c1, s2, c2 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
+    r = q[:, 2] + DH_ROWS[2][2] + tool_offset
+    return np.column_stack([s1 * c2 * r, -s2 * r, -c1 * c2 * r])
+
+
 def tip_jacobian_fast(q, tool_offset: float = TOOL_OFFSET_DEFAULT) -> np.ndarray:
     """Same as :func:`tip_jacobian`, closed form: the derivative of p = z3(q1, q2)·r(q3)."""
     c1, s1, c2, s2 = math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1])

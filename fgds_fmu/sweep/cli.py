@@ -43,7 +43,8 @@ def cmd_sweep(args) -> int:
         box = parse_box(args.box) if args.box else None
         from .execute import check_controllers
 
-        controllers = check_controllers(c.strip() for c in args.controllers.split(",") if c.strip())
+        controllers = check_controllers((c.strip() for c in args.controllers.split(",") if c.strip()),
+                                        args.backend)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if args.period > args.duration:
@@ -126,8 +127,9 @@ def add_commands(subparsers) -> None:
     s.add_argument("--seed", type=_int_at_least(0), default=0, help="sampling seed (default 0)")
     s.add_argument("--controllers", default=",".join(NAMES),
                    help=f"comma-separated, of {', '.join(NAMES)} (default {','.join(NAMES)})")
-    s.add_argument("--backend", choices=("python", "fmu"), default="python",
-                   help="pure-Python loop or FMU co-simulation (default python)")
+    s.add_argument("--backend", choices=("python", "fmu", "native"), default="python",
+                   help="pure-Python loop, FMU co-simulation (pythonfmu controller, Python master), or the "
+                        "C controller FMUs on the master's C loop (fgds, ctm; needs a C compiler) (default python)")
     s.add_argument("--duration", type=_positive_float, default=10.0, help="s per run (default 10)")
     s.add_argument("--period", type=_positive_float, default=1e-3, help="control period, s (default 0.001)")
     w = s.add_mutually_exclusive_group()

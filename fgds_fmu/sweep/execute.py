@@ -105,8 +105,8 @@ class SweepStats:
     backup: str | None = None  # where force_new moved an earlier experiment's file
 
 
-def check_controllers(controllers) -> tuple[str, ...]:
-    """Validated, duplicate-free controller names."""
+def check_controllers(controllers, backend: str = "python") -> tuple[str, ...]:
+    """Validated, duplicate-free controller names (on the native backend: laws with a C FMU)."""
     names = tuple(controllers)
     if not names:
         raise ValueError("no controllers given")
@@ -115,6 +115,14 @@ def check_controllers(controllers) -> tuple[str, ...]:
             raise ValueError(f"unknown controller {n!r}; choose from {', '.join(CONTROLLERS)}")
     if len(set(names)) != len(names):
         raise ValueError(f"controller given twice in {','.join(names)}")
+    if backend == "native":
+        from ..control.registry import REGISTRY
+
+        native = [n for n, law in REGISTRY.items() if law.native_model]
+        missing = [n for n in names if n not in native]
+        if missing:
+            raise ValueError(f"the native backend has no C FMU of {', '.join(missing)}; "
+                             f"choose from {', '.join(native)}")
     return names
 
 
@@ -132,7 +140,7 @@ def sweep(box: Box, samples: int, seed: int, controllers, out, *, backend: str =
     signal handler) propagates with the rows finished so far written and the
     :class:`SweepStats` so far as the exception's ``stats`` attribute.
     """
-    controllers = check_controllers(controllers)
+    controllers = check_controllers(controllers, backend)
     seed = check_seed(seed)
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")

@@ -18,7 +18,10 @@ from ..model import PlantParams, PSMPlant
 from ..sim import simulate
 from .box import FACTORS, OFFSET_TO_SI, PLANT_FACTORS, sampled_trajectory
 
-BACKENDS = ("python", "fmu")
+#: python: fgds_fmu.sim with the Python plant; fmu: the FMUs with the law's pythonfmu
+#: controller on the Python master loop; native: the FMUs with the law's C controller on
+#: the master's C loop (fgds_fmu.cosim.c_loop), for the laws with a native FMU.
+BACKENDS = ("python", "fmu", "native")
 
 #: What identifies a run in a results file (resume skips rows with a key already present).
 KEY_FIELDS = ("sample", "controller", "backend", "seed", "box_hash")
@@ -60,14 +63,16 @@ def _simulate(spec: RunSpec):
     if spec.backend == "python":
         ctl = make_controller(spec.controller, period=spec.period)
         return simulate(ctl, PSMPlant(PlantParams(**plant)), traj, spec.duration, spec.period, q0=q0, qd0=qd0)
-    if spec.backend == "fmu":
+    if spec.backend in ("fmu", "native"):
         # Imported here: it needs fmpy and the built FMUs, which the python backend does not.
         from ..cosim.closed_loop import simulate_fmu
 
         trajectory = {"center": traj.center, "amplitude": traj.amplitude, "frequency": traj.frequency,
                       "phase": traj.phase}
+        native = spec.backend == "native"
         return simulate_fmu(spec.controller, plant=plant, trajectory=trajectory, duration=spec.duration,
-                            period=spec.period, q0=q0.tolist(), qd0=qd0.tolist())
+                            period=spec.period, q0=q0.tolist(), qd0=qd0.tolist(), native=native,
+                            loop="c" if native else "python", cache_fmus=True)
     raise ValueError(f"unknown backend {spec.backend!r}; choose one of {', '.join(BACKENDS)}")
 
 
