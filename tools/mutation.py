@@ -95,7 +95,7 @@ MODULES: dict[str, Module] = {
         _functions("check_theorem1", "theorem1_margin") + _methods("FGDSController", "margins")),
     "fuzzy_bounds": Module(
         "fgds_fmu/control/fuzzy.py",
-        ("tests/test_fuzzy.py", "tests/test_theorem1_mutants.py"),
+        ("tests/test_fuzzy.py", "tests/test_theorem1_mutants.py", "tests/test_fuzzy_mutants.py"),
         _methods("FuzzyGain", "__init__", "gains")),
     "effort_limits": Module(
         "fgds_fmu/model/plant.py",
