@@ -357,7 +357,9 @@ def test_read_values_out_of_range_are_refused(eth_codec, eth_layout):
             "block read response value out of range: ")
 
 
-def test_register_pack_checks_names_and_ranges(eth_layout):
+def test_register_pack_checks_names_and_ranges():
+    # Loaded here, not from the session fixture, so that the loader runs in this test.
+    eth_layout = EthLayout.load()
     status = eth_layout.registers["STATUS"]
     assert status.pack() == 0
     assert status.pack(NUM_CHANNELS=15, AMP_ENABLED=15) == 0xF000000F
@@ -372,6 +374,7 @@ def test_register_pack_checks_names_and_ranges(eth_layout):
     assert status.unpack(0xF0000001)["NUM_CHANNELS"] == 0xF
     # Reserved bits: those of no field (bit 13 on STATUS; bits 12-31 of the write header).
     assert status.reserved_mask == 1 << 13 and not status.strict
+    assert eth_layout.registers["DAC_COMMAND"].strict and eth_layout.registers["WATCHDOG"].strict
     assert eth_layout.registers["WRITE_HEADER"].reserved_mask == 0xFFFFF000
     assert eth_layout.registers["DAC_COMMAND"].reserved_mask == 0x00FF0000
     assert eth_layout.registers["CONTROL_WORD"].reserved_mask == 0xFE00
@@ -755,6 +758,8 @@ def _swap_parts(packet, a, b):
 
 
 FRAMING_CASES += [
+    (lambda d: _part(d, "quadlet_write", "HEADER_CRC").update(crc_over=[6, 18]),
+     "packets: block read request and quadlet write share one size and header CRC here"),
     (_grow("block_write", "DATA", 4),
      "packets.block_write: DATA size must be num_quadlets of realtime_block_write"),
     (_grow("block_read_response", "DATA", 4),
@@ -833,12 +838,53 @@ def test_packet_error_reasons_are_closed():
     assert str(bad.value) == "unknown PacketError reason 'bogus'"
 
 
-def test_loaded_registers_keep_the_file_s_names_and_meanings(eth_layout):
+def test_loaded_registers_keep_the_file_s_names_and_meanings():
     """The parsed layout is the file's, documentation included: each register and field
     keeps its name, width, strictness and meaning."""
+    eth_layout = EthLayout.load()
     for name, obj in DOC["registers"].items():
         reg = eth_layout.registers[name]
         assert (reg.name, reg.width, reg.strict, reg.meaning) == (
             name, obj["width"], obj["strict"], obj["meaning"])
         assert [(f.name, [f.high, f.low], f.meaning) for f in reg.fields.values()] == [
             (f["name"], f["bits"], f["meaning"]) for f in obj["fields"]]
+
+
+def test_the_framing_constants_come_from_the_layout(ref):
+    """Bus, host node, the "complete" response code and the block addresses are the
+    file's: with other values there, every header carries them and the decoders expect
+    them (block reads and block writes each at their own address)."""
+    def change(doc):
+        doc["firewire"].update(local_bus=0x3FE, host_node=0x11, rcode_complete=1)
+        doc["realtime_block_write"]["address"] = 0x10
+    codec = QlaEthCodec(BOARD, layout=_layout(change))
+    read = codec.encode_block_read_request(1)
+    assert [_u32(read, o) for o in (2, 6, 10, 14)] == [
+        0x3FE << 22 | BOARD << 16 | 1 << 10 | 5 << 4, 0x3FE << 22 | 0x11 << 16, 0, 128 << 16]
+    assert codec.decode_request(read) == BlockReadRequest(1, True)
+    write = codec.encode_block_write(2, [0] * 4, 0)
+    assert _u32(write, 10) == 0x10
+    assert codec.decode_request(write) == BlockWrite(2, (0, 0, 0, 0), 0, True)
+    assert _text(codec.decode_request, _patch(ref, read, 10, 0x10, REQUEST_CRC)) == (
+        "bad_address: block_read_request of address 0x10, only 0x0 is supported")
+    assert _text(codec.decode_request, _patch(ref, write, 10, 0, WRITE_CRC)) == (
+        "bad_address: block_write of address 0x0, only 0x10 is supported")
+    data = _read_data(codec.layout)
+    response = codec.encode_block_read_response(3, data, ExtraData(0, 0, 0, 0, 0, 0))
+    assert [_u32(response, o) for o in (0, 4, 8, 12)] == [
+        0x3FE << 22 | 0x11 << 16 | 3 << 10 | 7 << 4, 0x3FE << 22 | BOARD << 16 | 1 << 12, 0,
+        128 << 16]
+    assert codec.decode_response(response, strict=True).data == data
+    assert _text(codec.decode_response, _patch(ref, response, 4, 0x3FE << 22 | BOARD << 16,
+                                               RESPONSE_CRC)) == "bad_rcode: response code 0"
+
+
+def test_a_zero_crc_exempts_only_itself(eth_codec, eth_layout):
+    """Unless ``strict``, a zero header CRC is skipped, but the data CRC after it is still
+    checked (EthernetIO.v leaves both at zero; a non-zero one is a real CRC)."""
+    good = eth_codec.encode_block_read_response(3, _read_data(eth_layout),
+                                                ExtraData(0, 0, 0, 0, 0, 0))
+    damaged = good[:16] + bytes(4) + good[20:148] + bytes([good[148] ^ 1]) + good[149:]
+    assert _text(eth_codec.decode_response, damaged) == (
+        "bad_data_crc: block_read_response DATA_CRC mismatch")
+    assert eth_codec.decode_response(good[:16] + bytes(4) + good[20:]).tl == 3
