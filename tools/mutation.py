@@ -85,7 +85,8 @@ MODULES: dict[str, Module] = {
                          H + "test_codec_mutants.py")),
     "eth_codec": Module("fgds_fmu/hil/wire/eth_codec.py",
                         (H + "test_hil_eth_codec.py", H + "test_hil_dvrk_captures.py",
-                         H + "test_hil_fpga_firmware.py", H + "test_codec_mutants.py")),
+                         H + "test_hil_fpga_firmware.py", H + "test_codec_mutants.py",
+                         H + "test_eth_codec_mutants.py")),
     "fw_packet": Module("fgds_fmu/hil/wire/fw_packet.py",
                         (H + "test_hil_fpga_firmware.py", H + "test_hil_dvrk_captures.py",
                          H + "test_hil_eth_codec.py", H + "test_codec_mutants.py")),
@@ -95,7 +96,7 @@ MODULES: dict[str, Module] = {
         _functions("check_theorem1", "theorem1_margin") + _methods("FGDSController", "margins")),
     "fuzzy_bounds": Module(
         "fgds_fmu/control/fuzzy.py",
-        ("tests/test_fuzzy.py", "tests/test_theorem1_mutants.py"),
+        ("tests/test_fuzzy.py", "tests/test_theorem1_mutants.py", "tests/test_fuzzy_mutants.py"),
         _methods("FuzzyGain", "__init__", "gains")),
     "effort_limits": Module(
         "fgds_fmu/model/plant.py",
