@@ -150,14 +150,12 @@ def test_captured_real_time_requests_decode_and_re_encode_byte_for_byte(eth_layo
 
 
 #: bits 11-8 (enable mask) and 3-0 (enable) of a STATUS write, as AmpIO::WriteAmpEnable
-#: sends them; STATUS_WRITE in interfaces/qla_ethernet.json does not define them yet
+#: sends them (STATUS_WRITE's AMP_ENABLE_MASK and AMP_ENABLE in interfaces/qla_ethernet.json)
 AMP_ENABLE_BITS = 0x0F0F
 
 
-@pytest.mark.xfail(strict=True, reason="STATUS_WRITE lacks the amplifier enable mask and "
-                   "state fields (bits 11-8, 3-0): the codec refuses the library's "
-                   "amplifier-disable write 0x00000F00 as reserved bits")
 def test_captured_amplifier_enable_writes_are_accepted(eth_layout):
+    """qladisp's amplifier-disable write (all four channels masked, every enable off)."""
     codecs = {b: QlaEthCodec(b, bus_generation=1, layout=eth_layout) for b in (6, 7)}
     writes = [(p, via) for p, via, _ in CAPTURED if via in codecs and len(p) == 22
               and p[5] >> 4 == 0 and _u32(p, 10) == 0 and _u32(p, 14) & AMP_ENABLE_BITS]
@@ -339,8 +337,8 @@ def test_quadlet_writes_of_each_supported_register(eth_codec, eth_layout):
         assert eth_codec.decode_request(packet) == QuadletWrite(5, address, value, True)
     assert _value_error(eth_codec.encode_quadlet_write, 0, 5, 0) == (
         "quadlet write to unsupported address 0x0005; supported: [0, 3, 20, 36, 52, 68]")
-    assert _value_error(eth_codec.encode_quadlet_write, 0, 0, 1) == (
-        "quadlet write STATUS = 0x00000001 sets reserved bits 0x1 of STATUS_WRITE")
+    assert _value_error(eth_codec.encode_quadlet_write, 0, 0, 0x10) == (
+        "quadlet write STATUS = 0x00000010 sets reserved bits 0x10 of STATUS_WRITE")
     assert _value_error(eth_codec.encode_quadlet_write, 0, 20, 1 << 24) == (
         "quadlet write ENC_PRELOAD = 0x01000000 sets reserved bits 0x1000000 of ENC_PRELOAD")
     assert _value_error(eth_codec.encode_quadlet_write, 0, 3, 1 << 32) == (

@@ -198,7 +198,7 @@ def test_encode_errors(eth_codec, eth_layout):
     with pytest.raises(ValueError, match="unsupported address"):
         eth_codec.encode_quadlet_write(0, 0x0005, 0)
     with pytest.raises(ValueError, match="reserved"):
-        eth_codec.encode_quadlet_write(0, 0x0000, 0x1)
+        eth_codec.encode_quadlet_write(0, 0x0000, 0x10)
     with pytest.raises(ValueError, match="out of range"):
         eth_codec.encode_block_read_response(0, _read_data(eth_layout)._replace(temp=-1),
                                              ExtraData(0, 0, 0, 0, 0, 0))
