@@ -272,7 +272,7 @@ def _cosim_system(args):
         from .cosim import CoSimulation
 
         ssp = Path(args.ssp) if args.ssp else resources.fmu_path("PSM_FGDS.ssp")
-        return CoSimulation.from_ssp(ssp, record="none"), str(args.ssp or f"{ssp.name} (shipped)")
+        return CoSimulation.from_ssp(ssp, record="none", loop=args.loop), str(args.ssp or f"{ssp.name} (shipped)")
 
     from .cosim.closed_loop import controller_fmu_path, psm_system
     from .trajectory import SinusoidTrajectory
@@ -282,7 +282,8 @@ def _cosim_system(args):
     plant = Path(args.plant) if args.plant else resources.fmu_path("PSMPlant.fmu")
     trajectory = Path(args.trajectory) if args.trajectory else resources.fmu_path("Trajectory.fmu")
     q0 = SinusoidTrajectory().sample(0.0)[0]
-    sim = psm_system(controller, plant, trajectory, plant_params={f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)})
+    sim = psm_system(controller, plant, trajectory, plant_params={f"q0[{i + 1}]": float(v) for i, v in enumerate(q0)},
+                     loop=args.loop)
     return sim, f"{controller.name} + {plant.name}"
 
 
@@ -406,6 +407,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     c.add_argument("--step", type=_positive_float, default=1e-3, help="communication step, s (default 0.001)")
     c.add_argument("--period", type=_positive_float,
                    help="the controller FMU's sample period parameter, s (default: --step)")
+    c.add_argument("--loop", choices=("python", "c"), default="python",
+                   help="the master's stepping loop: python, or c (the same steps without Python per call, bit for "
+                        "bit the same result; built with the system's C compiler on first use) (default python)")
     c.add_argument("--out", help="write the recorded variables as CSV (header: name [unit])")
     c.add_argument("--plot", help="write a figure of the closed loop")
     _add_fgds_options(c)

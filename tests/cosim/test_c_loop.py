@@ -101,3 +101,18 @@ def test_native_backend_refuses_a_law_without_a_c_fmu():
     with pytest.raises(ValueError, match="the native backend has no C FMU of pid; choose from fgds, ctm"):
         check_controllers(["fgds", "pid"], "native")
     assert check_controllers(["fgds", "pid"], "fmu") == ("fgds", "pid")
+
+
+def test_cli_cosim_loop_c_writes_the_same_csv(tmp_path):
+    import subprocess
+    import sys
+
+    outs = []
+    for loop in ("python", "c"):
+        out = tmp_path / f"{loop}.csv"
+        p = subprocess.run([sys.executable, "-m", "fgds_fmu.cli", "cosim", "--ssp", str(FMU_DIR / "PSM_FGDS_native.ssp"),
+                            "--stop-time", "0.3", "--loop", loop, "--out", str(out)],
+                           capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
