@@ -4,6 +4,8 @@ import zipfile
 
 import pytest
 
+from fgds_fmu.fmu import build
+
 
 def _archive_differences(built, committed) -> list[str]:
     """Entries that differ between two zip archives (FMU, SSP), by content or metadata."""
@@ -28,7 +30,14 @@ def assert_same_archive():
 
     def check(built, committed, what: str):
         if hashlib.sha256(built.read_bytes()).digest() != hashlib.sha256(committed.read_bytes()).digest():
-            diffs = _archive_differences(built, committed) or ["zip structure differs"]
-            pytest.fail(f"{what} is stale (rebuild with `fgds build-fmus` and commit fmus/): " + "; ".join(diffs))
+            diffs = _archive_differences(built, committed)
+            if not build.win64_available():
+                # This machine cannot cross-compile: the committed win64 DLLs are not rebuilt
+                # here, and everything else must still be identical.
+                diffs = [d for d in diffs if not (d.startswith("only in committed: binaries/win64/"))]
+                if not diffs:
+                    return
+            pytest.fail(f"{what} is stale (rebuild with `fgds build-fmus` and commit fmus/): "
+                        + "; ".join(diffs or ["zip structure differs"]))
 
     return check

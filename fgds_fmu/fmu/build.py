@@ -41,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import shutil
 import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
@@ -66,6 +67,12 @@ CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fPIC
           "-fvisibility=hidden", "-static-libgcc")
 LIBS = ("-lm",)
 PLATFORM = "linux64"
+#: The win64 binaries: cross-compiled with mingw-w64 (Debian: gcc-mingw-w64-x86-64) when it is
+#: installed, with the same warnings; exports are the FMI2_Export/FMU_EXPORT dllexports.
+#: The output path is relative and the PE timestamp left out, so the DLL is reproducible.
+WIN64_CC = "x86_64-w64-mingw32-gcc"
+WIN64_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-shared", "-static-libgcc",
+                "-Wl,--no-insert-timestamp")
 
 #: Log categories of native/src/fmi2Functions.c, in the order of its LOG_* flags.
 LOG_CATEGORIES = (
@@ -514,11 +521,30 @@ def write_deterministic_zip(files: dict[str, bytes], path: Path) -> None:
     os.replace(tmp, path)
 
 
-def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", defines: tuple[str, ...] = ()) -> Path:
+def win64_available() -> bool:
+    """Whether the mingw-w64 cross compiler of the win64 binaries is installed."""
+    return shutil.which(WIN64_CC) is not None
+
+
+def compile_win64_library(sources_dir: Path, c_files: list[str], name: str) -> bytes:
+    """The win64 DLL ``name`` of the C files of ``sources_dir`` (mingw-w64, run inside it,
+    output by a relative path so no build folder reaches the binary)."""
+    out_dir = sources_dir.parent / "win64"
+    out_dir.mkdir(exist_ok=True)
+    cmd = [WIN64_CC, *WIN64_CFLAGS, f"-I{FMI_HEADERS_DIR}", "-I.", *c_files, "-o", f"../win64/{name}"]
+    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+    return (out_dir / name).read_bytes()
+
+
+def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", defines: tuple[str, ...] = (),
+                     win64: bool | None = None) -> Path:
     """Build ``native/<model>`` into ``out_dir/<model>.fmu`` and return its path.
 
     ``defines`` compile a variant (e.g. ``PSM_RIGID_BODY_CRBA``, the spatial-algebra
-    dynamics, for tools/bench_dynamics.py); the shipped FMUs use none."""
+    dynamics, for tools/bench_dynamics.py); the shipped FMUs use none. ``win64``: also
+    cross-compile ``binaries/win64`` (default: when mingw-w64 is installed)."""
     if fmpy.platform != PLATFORM:
         raise RuntimeError(f"binaries are built for {PLATFORM} only (this is {fmpy.platform}); "
                            "compile the FMU's sources/ there with 'fmpy compile'")
@@ -555,7 +581,7 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", de
           "" if v.causality == "output" and v.variability != "discrete" else v.start, v.description)
          for v in config.variables],
         f"<p>Default experiment: 0 to {config.stop_time!r} s, step {config.step_size!r} s. "
-        "No Python at run time: binaries/linux64, or compile sources/ (e.g. fmpy compile).</p>\n")
+        "No Python at run time: the binaries in binaries/, or compile sources/ (e.g. fmpy compile).</p>\n")
     binary = f"binaries/{PLATFORM}/{config.identifier}.so"
     with tempfile.TemporaryDirectory(prefix=f"{model}-build-") as tmp:
         src = Path(tmp) / "sources"
@@ -564,6 +590,11 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", de
             (src / name).write_bytes(data)
         compile_shared_library(src, c_files, Path(tmp) / binary, cc, defines)
         files[binary] = (Path(tmp) / binary).read_bytes()
+        if win64_available() if win64 is None else win64:
+            if defines:
+                raise ValueError("variants (defines) are built for linux64 only")
+            files[f"binaries/win64/{config.identifier}.dll"] = compile_win64_library(src, c_files,
+                                                                                     f"{config.identifier}.dll")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fmu = out / f"{config.identifier}.fmu"
