@@ -121,6 +121,7 @@ run "fgds cosim --controller ctm" 0 fgds cosim --controller ctm --duration 0.2 -
 run "fgds sweep" 0 fgds sweep --samples 2 --controllers fgds,ctm --duration 0.2 --workers 0 --out sweep.csv --no-progress
 run "fgds sweep --backend native" 0 sh -c "XDG_CACHE_HOME=\"\$PWD/cache\" fgds sweep --samples 2 --controllers fgds,ctm --duration 0.2 --workers 0 --backend native --out sweep_native.csv --no-progress && test -s cache/fgds-fmu/fgds_c_loop-*.so"
 run "fgds report" 0 sh -c "fgds report sweep.csv --out-dir report && test -s report/report.html"
+run "fgds tune" 0 sh -c "XDG_CACHE_HOME=\"\$PWD/cache\" fgds tune --samples 1 --check-samples 1 --duration 0.2 --evaluations 2 --workers 0 --quiet --out tune.json && test -s tune.json"
 run "fgds hil" 0 fgds hil --duration 0.3
 run "fgds hil --json" 0 sh -c "fgds hil --duration 0.2 --json | python -c 'import json, sys; json.load(sys.stdin)'"
 run "fgds hil --plant fmu --transport udp" 0 fgds hil --duration 0.3 --plant fmu --transport udp

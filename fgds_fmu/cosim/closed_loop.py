@@ -28,6 +28,24 @@ FMU_DIR = fmu_dir()
 CONTROLLER_FMUS = {law.name: law.fmu_file for law in REGISTRY.values()}
 #: Diagnostic outputs of any law, recorded when the controller FMU has them.
 DIAGNOSTICS = tuple(dict.fromkeys(d for law in REGISTRY.values() for d in law.diagnostics))
+def law_fmu_parameters(params) -> dict[str, float]:
+    """A law's parameters (a dataclass of fgds_fmu.control, e.g. FGDSParams) as its
+    controller FMUs' parameters: a per-joint field f becomes f[1], f[2], f[3]; the period
+    is left to the caller (the FMU's period follows the master's step)."""
+    from dataclasses import fields
+
+    out: dict[str, float] = {}
+    for f in fields(params):
+        value = getattr(params, f.name)
+        if f.name == "period":
+            continue
+        if isinstance(value, tuple):
+            out.update({f"{f.name}[{i}]": float(v) for i, v in enumerate(value, 1)})
+        else:
+            out[f.name] = float(value)
+    return out
+
+
 def controller_fmu_path(controller: str, fmu_dir=FMU_DIR, native: bool = False) -> Path:
     """The shipped controller FMU of a law of the registry: its pythonfmu FMU, or with
     ``native`` its C twin (CoSimError for a law without one)."""
@@ -122,14 +140,15 @@ def as_sim_result(raw: SimResult, controller: str, tool_offset: float, tau2: flo
 def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = None,
                  trajectory: dict | None = None, duration: float = 10.0, period: float = 1e-3,
                  q0=None, qd0=None, fmu_dir=FMU_DIR, native: bool = False, loop: str = "python",
-                 cache_fmus: bool = False) -> SimResult:
+                 cache_fmus: bool = False, controller_params: dict | None = None) -> SimResult:
     """The closed loop through the FMUs; the same result layout as ``fgds_fmu.sim.simulate``.
 
     ``plant``: PlantParams or a dict of its fields; ``trajectory``: SinusoidTrajectory
     fields (center, amplitude, frequency, phase) or waypoints/dwell, and F_e (N);
     ``q0``/``qd0``: initial plant state (default: the reference at t = 0, at rest);
     ``native``: the law's C controller FMU instead of its pythonfmu one; ``loop``: the
-    master's loop, "python" or "c", and ``cache_fmus`` (:class:`CoSimulation`)."""
+    master's loop, "python" or "c", and ``cache_fmus`` (:class:`CoSimulation`);
+    ``controller_params``: more controller FMU parameters by name (the period is ``period``)."""
     from ..trajectory import PointToPointTrajectory, SinusoidTrajectory
 
     traj_settings = dict(trajectory or {})
@@ -141,7 +160,8 @@ def simulate_fmu(controller: str = "fgds", plant: dict | PlantParams | None = No
     pp = plant_parameters(plant, q_start, np.zeros(3) if qd0 is None else qd0)
     fmu_dir = Path(fmu_dir)
     sim = psm_system(controller_fmu_path(controller, fmu_dir, native), fmu_dir / "PSMPlant.fmu",
-                     fmu_dir / "Trajectory.fmu", pp, trajectory_parameters(trajectory), {"period": period}, loop=loop,
+                     fmu_dir / "Trajectory.fmu", pp, trajectory_parameters(trajectory),
+                     {**(controller_params or {}), "period": period}, loop=loop,
                      cache_fmus=cache_fmus)
     tau2 = parameter_value(sim, "controller", "tau2") if "tau2" in sim.components["controller"].variables else None
     raw = sim.run(stop_time=duration, step=period)

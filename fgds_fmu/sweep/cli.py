@@ -1,4 +1,4 @@
-"""The ``fgds sweep`` and ``fgds report`` subcommands, registered by :func:`add_commands` on
+"""The ``fgds sweep``, ``fgds report`` and ``fgds tune`` subcommands, registered by :func:`add_commands` on
 the top-level parser's subparsers. Each command is a few lines over :func:`.execute.sweep`
 and :func:`.report.report`; bad input raises ValueError with a one-line message (a bad
 argument :class:`fgds_fmu.errors.UsageError`, exit 2). Registering imports nothing heavy."""
@@ -108,8 +108,82 @@ def cmd_report(args) -> int:
     return 0
 
 
+def _tune_summary(result, args) -> dict:
+    from dataclasses import asdict
+
+    from .tune import peak_over_samples
+
+    rows = {}
+    for label, ev in result.check.items():
+        rows[label] = {"median_tip_error_m": ev.median, "worst_tip_error_m": ev.worst,
+                       "peak_effort": peak_over_samples(ev), "failed": ev.failed}
+    params = {k: (list(v) if isinstance(v, tuple) else float(v)) for k, v in asdict(result.params).items()}
+    best = result.best
+    return {"tuned_params": params, "within_effort_budget": best.feasible, "tuning_worst_tip_error_m": best.worst,
+            "tuning_effort_excess": best.excess, "candidates": result.evaluations,
+            "theorem1_margins_per_s": result.theorem1, "effort_budget": result.budget,
+            "check_effort_budget": result.check_budget, "check": rows,
+            "settings": {"samples": args.samples, "check_samples": args.check_samples, "seed": args.seed,
+                         "duration_s": args.duration, "evaluations": args.evaluations}}
+
+
+def cmd_tune(args) -> int:
+    from pathlib import Path
+
+    from .box import DEFAULT_BOX, load_box, parse_box
+    from .execute import dask_client
+    from .tune import Runner, tune
+
+    try:
+        box = parse_box(args.box) if args.box else (load_box(args.box_file) if args.box_file else DEFAULT_BOX)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if args.out:
+        if Path(args.out).exists() and not args.force:
+            raise UsageError(f"--out {args.out}: exists; give --force to replace it")
+        check_output_file(args.out, "--out")
+    print(f"tune: FGDS over {args.samples} samples of box {box.digest()} (seed {args.seed}), {args.duration:g} s "
+          f"runs, at most {args.evaluations} candidates; check on {args.check_samples} fresh samples", flush=True)
+
+    def progress(i, cost, best):
+        if not args.quiet and (i == 1 or i % 10 == 0 or i == args.evaluations):
+            print(f"  candidate {i}: cost {cost:.6f}, best {best:.6f} (worst tip error in m, +1 per failed run "
+                  "and +1 + the excess over the effort budget)" if i == 1 else
+                  f"  candidate {i}: cost {cost:.6f}, best {best:.6f}", flush=True)
+
+    def run(runner):
+        return tune(box, args.samples, args.check_samples, args.seed, args.duration, 1e-3, args.evaluations,
+                    runner, progress)
+
+    if args.workers == 0:
+        result = run(Runner())
+    else:
+        with dask_client(args.workers) as client:
+            result = run(Runner(client))
+    summary = _tune_summary(result, args)
+    p = result.params
+    print(f"tuned: k1_min {', '.join(f'{v:.3g}' for v in p.k1_min)} 1/s, k1_max {', '.join(f'{v:.3g}' for v in p.k1_max)}"
+          f" 1/s, epsilon {p.epsilon:.3g}, tau2 {p.tau2 * 1e3:.3g} ms, s1_scale x{p.s1_scale[0] / 0.004:.3g}; "
+          f"Theorem 1 margin {result.theorem1['zeta']:.3g} 1/s; worst tip error on the tuning samples "
+          f"{result.best.worst * 1e3:.3f} mm, "
+          + ("within the effort budget" if result.best.feasible else
+             f"NOT within the effort budget: no candidate was; this one exceeds it by {result.best.excess:.1%}"))
+    b = result.check_budget
+    print(f"check on {args.check_samples} fresh samples; effort budget (the PID's peak, capped at ftmax): "
+          f"{b[0]:.3g} N.m, {b[1]:.3g} N.m, {b[2]:.3g} N")
+    print(f"{'controller':<14}{'median tip error':>18}{'worst':>10}   peak effort (N.m, N.m, N)")
+    for label, row in summary["check"].items():
+        pk = row["peak_effort"]
+        print(f"{label:<14}{row['median_tip_error_m'] * 1e3:>15.2f} mm{row['worst_tip_error_m'] * 1e3:>7.2f} mm"
+              f"   {pk[0]:.3g}, {pk[1]:.3g}, {pk[2]:.3g}" + (f"   {row['failed']} failed" if row["failed"] else ""))
+    if args.out:
+        Path(args.out).write_text(json_dumps(summary) + "\n")
+        print(f"wrote {args.out}")
+    return 0
+
+
 def add_commands(subparsers) -> None:
-    """Register ``sweep`` and ``report`` on an argparse subparsers object."""
+    """Register ``sweep``, ``report`` and ``tune`` on an argparse subparsers object."""
     from .box import FACTORS, default_spec
 
     factors = "; ".join(f"{f.name} [{f.unit}] {f.lo:g}..{f.hi:g} (nominal {f.nominal:g})" for f in FACTORS)
@@ -151,3 +225,24 @@ def add_commands(subparsers) -> None:
     r.add_argument("--out-dir", default="report", help="where the PNGs and report.html go (default report/)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     r.set_defaults(func=cmd_report)
+
+    t = subparsers.add_parser(
+        "tune", help="tune FGDS for the worst case over a box, within the dVRK PID's peak effort",
+        description="Search FGDS's gains (K1 range per joint, epsilon, tau2, the fuzzy scales) for the lowest worst-"
+                    "case RMS tip error over seeded samples of an uncertainty box, under Theorem 1 and at no more "
+                    "peak effort per joint than the dVRK PID on the same samples (capped at ftmax); then run the "
+                    "tuned FGDS, the default FGDS, CTM and the PID on fresh samples and print the table. FGDS and "
+                    "CTM run on the native backend (needs a C compiler), the PID on the Python one.")
+    g = t.add_mutually_exclusive_group()
+    g.add_argument("--box", metavar="SPEC", help="NAME=MIN:MAX or NAME=VALUE, comma separated (default: the default box)")
+    g.add_argument("--box-file", metavar="TOML", help="the box as TOML")
+    t.add_argument("--samples", type=_int_at_least(1), default=12, help="tuning samples (default 12)")
+    t.add_argument("--check-samples", type=_int_at_least(1), default=24, help="fresh samples for the check (default 24)")
+    t.add_argument("--seed", type=_int_at_least(0), default=0, help="tuning seed; the check uses seed + 1 (default 0)")
+    t.add_argument("--duration", type=_positive_float, default=5.0, help="s per run (default 5)")
+    t.add_argument("--evaluations", type=_int_at_least(1), default=120, help="candidates at most (default 120)")
+    t.add_argument("--workers", type=_int_at_least(0), help="local dask workers (default: one per core; 0 = this process)")
+    t.add_argument("--out", help="write the result as JSON")
+    t.add_argument("--force", action="store_true", help="replace an existing --out")
+    t.add_argument("--quiet", action="store_true", help="no progress lines")
+    t.set_defaults(func=cmd_tune)

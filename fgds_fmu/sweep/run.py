@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,7 @@ class RunSpec:
     box_hash: str
     duration: float  # s
     period: float  # s
+    params: Any = None  # the law's parameters (e.g. FGDSParams); None: its defaults (fgds tune sets them)
 
     def key(self) -> tuple:
         """The run's identity in a results file (:data:`KEY_FIELDS`)."""
@@ -61,18 +63,19 @@ def _simulate(spec: RunSpec):
     q0 = traj.sample(0.0)[0] + s["initial_offset"] * OFFSET_TO_SI
     qd0 = np.zeros(3)
     if spec.backend == "python":
-        ctl = make_controller(spec.controller, period=spec.period)
+        ctl = make_controller(spec.controller, params=spec.params, period=spec.period)
         return simulate(ctl, PSMPlant(PlantParams(**plant)), traj, spec.duration, spec.period, q0=q0, qd0=qd0)
     if spec.backend in ("fmu", "native"):
         # Imported here: it needs fmpy and the built FMUs, which the python backend does not.
-        from ..cosim.closed_loop import simulate_fmu
+        from ..cosim.closed_loop import law_fmu_parameters, simulate_fmu
 
         trajectory = {"center": traj.center, "amplitude": traj.amplitude, "frequency": traj.frequency,
                       "phase": traj.phase}
         native = spec.backend == "native"
         return simulate_fmu(spec.controller, plant=plant, trajectory=trajectory, duration=spec.duration,
                             period=spec.period, q0=q0.tolist(), qd0=qd0.tolist(), native=native,
-                            loop="c" if native else "python", cache_fmus=True)
+                            loop="c" if native else "python", cache_fmus=True,
+                            controller_params=law_fmu_parameters(spec.params) if spec.params is not None else None)
     raise ValueError(f"unknown backend {spec.backend!r}; choose one of {', '.join(BACKENDS)}")
 
 
