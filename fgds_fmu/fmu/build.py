@@ -543,8 +543,9 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", de
     """Build ``native/<model>`` into ``out_dir/<model>.fmu`` and return its path.
 
     ``defines`` compile a variant (e.g. ``PSM_RIGID_BODY_CRBA``, the spatial-algebra
-    dynamics, for tools/bench_dynamics.py); the shipped FMUs use none. ``win64``: also
-    cross-compile ``binaries/win64`` (default: when mingw-w64 is installed)."""
+    dynamics, for tools/bench_dynamics.py), for linux64 only; the shipped FMUs use none.
+    ``win64``: also cross-compile ``binaries/win64`` (default: when mingw-w64 is installed
+    and there are no ``defines``)."""
     if fmpy.platform != PLATFORM:
         raise RuntimeError(f"binaries are built for {PLATFORM} only (this is {fmpy.platform}); "
                            "compile the FMU's sources/ there with 'fmpy compile'")
@@ -590,7 +591,7 @@ def build_native_fmu(model: str, out_dir: str | os.PathLike, cc: str = "gcc", de
             (src / name).write_bytes(data)
         compile_shared_library(src, c_files, Path(tmp) / binary, cc, defines)
         files[binary] = (Path(tmp) / binary).read_bytes()
-        if win64_available() if win64 is None else win64:
+        if (win64_available() and not defines) if win64 is None else win64:
             if defines:
                 raise ValueError("variants (defines) are built for linux64 only")
             files[f"binaries/win64/{config.identifier}.dll"] = compile_win64_library(src, c_files,

@@ -83,3 +83,13 @@ def test_without_mingw_the_staleness_check_skips_only_the_win64_dlls(tmp_path, m
     other = build_native_fmu("CTMControllerNative", tmp_path / "b")
     with pytest.raises(pytest.fail.Exception, match="stale"):
         assert_same_archive(other, ROOT / "fmus" / "Trajectory.fmu", "fmus/Trajectory.fmu")
+
+
+def test_a_compile_time_variant_builds_for_linux64_only(tmp_path):
+    """tools/bench_dynamics.py's CRBA variant: no win64 DLL, whatever the machine has."""
+    fmu = build_native_fmu("Trajectory", tmp_path, defines=("PSM_RIGID_BODY_CRBA",))
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+    assert "binaries/linux64/Trajectory.so" in names and not any(n.startswith("binaries/win64/") for n in names)
+    with pytest.raises(ValueError, match="linux64 only"):
+        build_native_fmu("Trajectory", tmp_path / "w", defines=("PSM_RIGID_BODY_CRBA",), win64=True)
