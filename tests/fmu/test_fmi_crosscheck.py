@@ -1,0 +1,21 @@
+"""tools/fmi_crosscheck.py: every shipped FMU and SSP through the FMI tools found on this
+machine (at least fmpy's command line and simulate_ssp), defaults and a 1 ms step."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_crosscheck_passes_every_fmu_and_ssp_with_the_installed_tools():
+    p = subprocess.run([sys.executable, str(ROOT / "tools" / "fmi_crosscheck.py"), "--stop-time", "0.5"],
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = [line for line in p.stdout.splitlines() if line.endswith((".fmu", ".ssp")) or ".fmu " in line
+            or ".ssp " in line]
+    shipped = sorted(f.name for f in (ROOT / "fmus").iterdir() if f.suffix in (".fmu", ".ssp"))
+    assert sorted(r.split()[0] for r in rows) == shipped
+    assert all(r.split()[1:3] == ["pass", "pass"] for r in rows), p.stdout  # fmpy, defaults and h = 1e-3
+    assert "FAIL" not in p.stdout
