@@ -28,8 +28,10 @@ import fmpy
 from fmpy import extract, read_model_description, simulate_fmu
 
 ROOT = Path(__file__).resolve().parents[1]
-NATIVE = ("PSMPlant", "Trajectory", "FGDSControllerNative", "CTMControllerNative")
-WIN64_CC = "x86_64-w64-mingw32-gcc"
+sys.path.insert(0, str(ROOT))
+
+from fgds_fmu.cosim.release import NATIVE_FMUS  # noqa: E402
+from fgds_fmu.fmu.build import WIN64_CC, win64_available  # noqa: E402
 
 
 def find_wine() -> str | None:
@@ -85,14 +87,14 @@ def main() -> int:
     ap.add_argument("--step", type=float, default=1e-3)
     args = ap.parse_args()
     wine = find_wine()
-    if shutil.which(WIN64_CC) is None or wine is None:
+    if not win64_available() or wine is None:
         print(f"win64_check: needs {WIN64_CC} (gcc-mingw-w64-x86-64) and wine (wine64)", file=sys.stderr)
         return 2
     failed = 0
     with tempfile.TemporaryDirectory(prefix="fgds_win64_") as tmp:
         work = Path(tmp)
         exe = build_host(work)
-        for name in NATIVE:
+        for name in NATIVE_FMUS:
             ok, what = check(args.fmu_dir / f"{name}.fmu", exe, wine, work, args.steps, args.step)
             failed += not ok
             print(f"{name + '.fmu':<28} {'pass' if ok else 'FAIL'}  {what}")

@@ -40,7 +40,7 @@ def law_fmu_parameters(params) -> dict[str, float]:
         if f.name == "period":
             continue
         if isinstance(value, tuple):
-            out.update({f"{f.name}[{i}]": float(v) for i, v in enumerate(value, 1)})
+            out.update(zip(_joint(f.name), map(float, value)))
         else:
             out[f.name] = float(value)
     return out

@@ -23,6 +23,8 @@ SYSTEMS = {"PSM_FGDS.ssp": "fgds", "PSM_CTM.ssp": "ctm", "PSM_FGDS_native.ssp": 
 CONTROLLER_FMU_OF = {"PSM_FGDS_native.ssp": REGISTRY["fgds"].native_fmu_file}
 #: The C controller FMUs: the variables of the pythonfmu ones, no Python at run time.
 NATIVE_CONTROLLERS = NATIVE_MODELS  # from the registry
+#: Every FMU built from C sources (fgds_fmu/fmu/native), in build order.
+NATIVE_FMUS = ("PSMPlant", "Trajectory", *NATIVE_CONTROLLERS)
 STEP = 1e-3  # s
 STOP_TIME = 10.0  # s
 
@@ -55,7 +57,7 @@ def build_all(out_dir=None) -> list[Path]:
             raise ValueError("not running from a source checkout: give an output folder (--out-dir); "
                              "the FMUs of an installed fgds-fmu are read-only package data")
     out = Path(out_dir)
-    paths = [build_native_fmu(model, out) for model in ("PSMPlant", "Trajectory", *NATIVE_CONTROLLERS)]
+    paths = [build_native_fmu(model, out) for model in NATIVE_FMUS]
     paths += [build_controller_fmu(law, out) for law in MODEL_NAMES]
     paths += [build_ssp(out / name, law, out) for name, law in SYSTEMS.items()]
     return paths

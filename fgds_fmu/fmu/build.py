@@ -500,9 +500,13 @@ def compile_shared_library(sources_dir: Path, c_files: list[str], output: Path, 
     binary) into the shared library ``output``; raises RuntimeError with gcc's messages.
     ``defines`` are extra ``NAME`` or ``NAME=VALUE`` macros (``-D``)."""
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, *(f"-D{d}" for d in defines), f"-I{FMI_HEADERS_DIR}", "-I.", *c_files,
-           "-o", str(output.resolve()), *LIBS]
-    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
+    _run_compiler([cc, *CFLAGS, *(f"-D{d}" for d in defines), f"-I{FMI_HEADERS_DIR}", "-I.", *c_files,
+                   "-o", str(output.resolve()), *LIBS], sources_dir)
+
+
+def _run_compiler(cmd: list[str], cwd: Path) -> None:
+    """Run a compiler command in ``cwd``; RuntimeError with its messages when it fails."""
+    proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
 
@@ -531,10 +535,8 @@ def compile_win64_library(sources_dir: Path, c_files: list[str], name: str) -> b
     output by a relative path so no build folder reaches the binary)."""
     out_dir = sources_dir.parent / "win64"
     out_dir.mkdir(exist_ok=True)
-    cmd = [WIN64_CC, *WIN64_CFLAGS, f"-I{FMI_HEADERS_DIR}", "-I.", *c_files, "-o", f"../win64/{name}"]
-    proc = subprocess.run(cmd, cwd=sources_dir, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+    _run_compiler([WIN64_CC, *WIN64_CFLAGS, f"-I{FMI_HEADERS_DIR}", "-I.", *c_files, "-o", f"../win64/{name}"],
+                  sources_dir)
     return (out_dir / name).read_bytes()
 
 

@@ -4,7 +4,6 @@ linux64 twin exports; where mingw-w64 and wine are installed, tools/win64_check.
 and steps each one under wine and compares it with the linux64 binary."""
 from __future__ import annotations
 
-import shutil
 import struct
 import subprocess
 import sys
@@ -13,11 +12,14 @@ from pathlib import Path
 
 import pytest
 
+from fgds_fmu.cosim.release import NATIVE_FMUS as NATIVE
 from fgds_fmu.fmu import build
 from fgds_fmu.fmu.build import build_native_fmu, win64_available
 
 ROOT = Path(__file__).resolve().parents[2]
-NATIVE = ("PSMPlant", "Trajectory", "FGDSControllerNative", "CTMControllerNative")
+sys.path.insert(0, str(ROOT / "tools"))
+
+from win64_check import find_wine  # noqa: E402
 
 
 def pe_exports(dll: bytes) -> tuple[int, int, list[str]]:
@@ -60,11 +62,7 @@ def test_each_native_fmu_carries_a_win64_dll_with_the_fmi_exports(name):
     assert all(n.startswith("fmi2") or n.startswith("psm_plant_") for n in names)
 
 
-def _wine() -> bool:
-    return any(shutil.which(w) for w in ("wine64", "wine")) or Path("/usr/lib/wine/wine64").exists()
-
-
-@pytest.mark.skipif(not (win64_available() and _wine()), reason="needs mingw-w64 and wine (tools/win64_check.py)")
+@pytest.mark.skipif(not (win64_available() and find_wine()), reason="needs mingw-w64 and wine (tools/win64_check.py)")
 def test_win64_binaries_step_under_wine_as_the_linux64_ones():
     p = subprocess.run([sys.executable, str(ROOT / "tools" / "win64_check.py"), "--steps", "200"],
                        capture_output=True, text=True, timeout=600)
