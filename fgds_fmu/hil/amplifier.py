@@ -83,6 +83,8 @@ MAX_PLANT_STEP_S = 1e-3
 _EPS = 1e-9
 #: datagrams taken from the sockets before any is answered (bounds the answer delay)
 _BATCH_MAX = 64
+#: the dVRK host library's receive timeout (EthBasePort ReceiveTimeout, s)
+HOST_TIMEOUT_S = 0.02
 _NOMINAL_ZERO_BITS = 0x8000     # 0 A of a channel without an actuator (nominal offset)
 _JOINTS = 3
 
@@ -121,13 +123,22 @@ class AmplifierCounters:
     #: read requests left unanswered because the same host asked the same again before
     #: they were read (after a stall of the emulator; see :meth:`EmulatedAmplifier.poll`)
     superseded: int = 0
+    #: the longest time (s) from a datagram's arrival at the socket (the kernel's receive
+    #: stamp) to the end of handling it, replies sent; and how many datagrams took longer
+    #: than 1 ms and than the dVRK host's 20 ms receive timeout (UDP only)
+    answer_lag_max_s: float = 0.0
+    answered_after_1ms: int = 0
+    answered_after_20ms: int = 0
 
     def as_dict(self) -> dict:
         return {"setpoints": self.setpoints, "refused": dict(self.refused),
                 "clamped": {str(k): v for k, v in sorted(self.clamped.items())},
                 "watchdog_trips": self.watchdog_trips,
                 "safety_trips": {str(k): v for k, v in sorted(self.safety_trips.items())},
-                "samples_sent": self.samples_sent, "superseded": self.superseded}
+                "samples_sent": self.samples_sent, "superseded": self.superseded,
+                "answer_lag_max_s": self.answer_lag_max_s,
+                "answered_after_1ms": self.answered_after_1ms,
+                "answered_after_20ms": self.answered_after_20ms}
 
 
 @dataclass
@@ -341,6 +352,16 @@ class EmulatedAmplifier:
                 requests = kept
             self.transport.reply_to(f)
             self._apply(requests, min_step)
+        stamps = [s for s in (getattr(f, "stamp", None) for f in batch) if s is not None]
+        if stamps:
+            self._count_lags(time.time(), stamps)
+
+    def _count_lags(self, now: float, stamps: list[float]) -> None:
+        # The receive stamps are the kernel's CLOCK_REALTIME (SO_TIMESTAMPNS): time.time().
+        c = self.counters
+        c.answer_lag_max_s = max(c.answer_lag_max_s, now - min(stamps))
+        c.answered_after_1ms += sum(now - s > 1e-3 for s in stamps)
+        c.answered_after_20ms += sum(now - s > HOST_TIMEOUT_S for s in stamps)
 
     def tick(self, max_age: float = 0.0) -> None:
         """Advance the plant to ``clock()``; on CAN send the sample taken there.

@@ -254,6 +254,10 @@ def _counters_line(side: dict) -> str:
         parts += [f"clamped {side['clamped']}", f"refused {side['refused']}"]
         if side.get("superseded"):
             parts.append(f"superseded reads {side['superseded']}")
+        if side.get("answer_lag_max_s"):
+            parts.append(f"answered after 1 ms {side['answered_after_1ms']}, after 20 ms "
+                         f"{side['answered_after_20ms']}, longest "
+                         f"{1e3 * side['answer_lag_max_s']:.2f} ms")
     return ", ".join(parts)
 
 

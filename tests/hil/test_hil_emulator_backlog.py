@@ -160,3 +160,29 @@ def test_broadcast_query_steps_queued_together_are_all_carried_out(box):
     amp.poll()
     assert [tl for tl, _ in answers(wire)] == [4, 5]
     assert amp.counters.superseded == 0
+
+
+def test_answer_lag_is_counted_from_the_kernel_receive_stamp(box):
+    amp, wire = box
+    now = time.time()
+    # One datagram waited 0.5 s in the socket (a stalled emulator), one carries a stamp
+    # from the future (no lag): only the first is late, by more than 1 ms and 20 ms.
+    queue(wire, rt_read(6, 1), 6, stamp=now - 0.5)
+    queue(wire, rt_read(7, 2), 7, stamp=now + 0.5)
+    amp.poll()
+    c = amp.counters
+    assert (c.answered_after_1ms, c.answered_after_20ms) == (1, 1)
+    assert 0.5 <= c.answer_lag_max_s < 10.0
+    assert len(wire.sent) == 2
+    queue(wire, rt_read(6, 3), 6, stamp=time.time() + 0.5)
+    amp.poll()
+    assert (c.answered_after_1ms, c.answered_after_20ms) == (1, 1)
+    assert amp.counters_dict()["answered_after_20ms"] == 1
+
+
+def test_frames_without_a_receive_stamp_count_no_lag(box):
+    amp, wire = box
+    queue(wire, rt_read(6, 1), 6)
+    amp.poll()
+    assert amp.counters.answer_lag_max_s == 0.0
+    assert amp.counters.answered_after_1ms == 0
