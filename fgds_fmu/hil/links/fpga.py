@@ -139,6 +139,8 @@ class FpgaLink:
         self._codecs = {b: QlaEthCodec(b) for b in ids}
         self._r = _Registers(self._codecs[ids[0]].layout)
         self._channel_cache: dict = {}      # realtime_read: quadlets of channels at rest
+        #: per board, the last real-time write block and the requests it gave (_rt_write)
+        self._last_write: dict[int, tuple[bytes, tuple[Request, ...]]] = {}
         self._counters = LinkCounters()
         #: requests ignored as the firmware ignores them, by reason (not errors)
         self.ignored: collections.Counter = collections.Counter()
@@ -190,6 +192,8 @@ class FpgaLink:
             if req.tcode in (fw.QREAD, fw.BREAD):
                 out.extend(ReadRequest(req.tl, b, req) for b in targets)
             elif req.tcode == fw.QWRITE:
+                if req.address & 0xFFFF == HUB_QUERY_ADDRESS:
+                    return self._query(targets, req)
                 for b in targets:
                     out.extend(self._quadlet_write(b, req))
             else:
@@ -198,9 +202,27 @@ class FpgaLink:
             counters.accepted -= 1
             counters.rejected[exc.reason] += 1
             return None
-        # The hub answers a broadcast query once every board in the mask has sampled.
-        out.sort(key=lambda r: isinstance(r, ReadRequest) and type(r.packet) is _HubTask
-                 and r.packet.kind == "hub_response")
+        return tuple(out)
+
+    def _query(self, targets: list[int], req: fw.FwRequest) -> tuple[Request, ...]:
+        """A broadcast query (quadlet write of ``seq << 16 | board mask`` to 0x1800).
+
+        HubReg.v: a board outside the query's mask takes no part (no sample, no write);
+        every board in it samples, and the hub -- if it is in the mask itself -- answers
+        once they all have."""
+        value = req.data
+        assert value is not None  # a quadlet write carries its value (fw.decode_request)
+        mask = value & 0xFFFF
+        out: list[Request] = []
+        for b in targets:
+            if not mask >> b & 1:
+                self.ignored["query_not_in_mask"] += 1
+                continue
+            self.hub_sequence, self.hub_mask = value >> 16, mask
+            out += (BoardRequest(board=b), ReadRequest(req.tl, b, _HubTask("sample", req)))
+        if (self.hub in targets and mask >> self.hub & 1 and self.firmware_version >= 9
+                and req.no_forward):
+            out.append(ReadRequest(req.tl, self.hub, _HubTask("hub_response", req)))
         return tuple(out)
 
     def _quadlet_write(self, b: int, req: fw.FwRequest) -> list[Request]:
@@ -209,17 +231,6 @@ class FpgaLink:
         refresh = BoardRequest(board=b)      # any register write refreshes the watchdog
         space, channel, offset = address >> 12, (address >> 4) & 0xFF, address & 0xF
         r = self._r
-        if address == HUB_QUERY_ADDRESS:
-            # HubReg.v: a board outside the query's mask takes no part (no sample, no
-            # write); the hub answers only if it is in the mask itself.
-            if not (value & 0xFFFF) >> b & 1:
-                self.ignored["query_not_in_mask"] += 1
-                return []
-            self.hub_sequence, self.hub_mask = value >> 16, value & 0xFFFF
-            out: list[Request] = [refresh, ReadRequest(req.tl, b, _HubTask("sample", req))]
-            if b == self.hub and self.firmware_version >= 9 and req.no_forward:
-                out.append(ReadRequest(req.tl, b, _HubTask("hub_response", req)))
-            return out
         if space != 0:
             self.ignored["write_other_space"] += 1
             return [refresh]
@@ -302,6 +313,16 @@ class FpgaLink:
         return out
 
     def _rt_write(self, b: int, block: bytes, req: fw.FwRequest) -> list[Request]:
+        # The requests of a block are a function of its bytes alone: a board written the
+        # same block as last time (the idle instrument board, a held setpoint) reuses them.
+        cached = self._last_write.get(b)
+        if cached is not None and cached[0] == block:
+            return list(cached[1])
+        out = self._decode_rt_write(b, block, req)
+        self._last_write[b] = (block, tuple(out))
+        return out
+
+    def _decode_rt_write(self, b: int, block: bytes, req: fw.FwRequest) -> list[Request]:
         write = self._codecs[b].unpack_write_block(block, req.tl, req.no_forward)
         r = self._r
         dac = r.DAC_COMMAND
