@@ -106,23 +106,24 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
     assert reading.clock is not None  # the amplifier's own sample
     elapsed = reading.clock - (0.0 if last_read is None else last_read)
     timestamp = min(_U32_MAX, max(0, round(elapsed * SYSCLK_HZ) - 1))
-    enabled, safety = reading.amp_enabled_mask, reading.safety_mask
-    s = r.STATUS
-    status = (_put(4, s.NUM_CHANNELS) | _put(board_id, s.BOARD_ID)
-              | _put(reading.watchdog_timeout, s.WATCHDOG_TIMEOUT) | _put(1, s.QUAD_DAC)
-              | _put(reading.mv_good, s.MV_GOOD) | _put(reading.power, s.PWR_ENABLE)
-              | _put(reading.relay, s.RELAY_FB) | _put(reading.relay, s.RELAY_ON)
-              | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
-              | _put(enabled, s.AMP_ENABLED))
-    # Home and limit inputs are active low on the QLA (sawRobotIO1394 mtsDigitalInput1394:
-    # a low bit is "pressed"): with every switch open they read high. The dVRK's clutch,
-    # adapter and tool inputs are among them, so an emulated arm reports none of them.
-    digin = (_put(reading.mv_good, r.DIGIN.MV_FB) | _put(0xF, r.DIGIN.HOME)
-             | _put(0xF, r.DIGIN.POS_LIMIT) | _put(0xF, r.DIGIN.NEG_LIMIT))
+    channels = reading.channels
+    enabled = safety = 0
+    for ch in CHANNELS:
+        c = channels[ch]
+        enabled |= c.amp_status << (ch - 1)
+        safety |= c.safety_amp_disable << (ch - 1)
+    key = (board_id, reading.watchdog_timeout, reading.mv_good, reading.power,
+           reading.relay, enabled, safety)
+    words_of_state = cache.get(key) if cache is not None else None
+    if words_of_state is None:
+        words_of_state = _status_digin(r, *key)
+        if cache is not None:
+            cache[key] = words_of_state
+    status, digin = words_of_state
     shifts = r.channel_shifts
     words = []
     for ch in CHANNELS:
-        c = reading.channels[ch]
+        c = channels[ch]
         if cache is not None and c.velocity == 0.0:
             w = cache.get(c)
             if w is None:
@@ -139,6 +140,24 @@ def realtime_read(r: _Registers, board_id: int, reading: Reading,
 
 #: channel readings at rest kept by a cache of :func:`realtime_read` (beyond: start again)
 _CHANNEL_CACHE_MAX = 4096
+
+
+def _status_digin(r: _Registers, board_id: int, watchdog_timeout: bool, mv_good: bool,
+                  power: bool, relay: bool, enabled: int, safety: int) -> tuple[int, int]:
+    """STATUS and DIGIN quadlets of a board in this state."""
+    s = r.STATUS
+    status = (_put(4, s.NUM_CHANNELS) | _put(board_id, s.BOARD_ID)
+              | _put(watchdog_timeout, s.WATCHDOG_TIMEOUT) | _put(1, s.QUAD_DAC)
+              | _put(mv_good, s.MV_GOOD) | _put(power, s.PWR_ENABLE)
+              | _put(relay, s.RELAY_FB) | _put(relay, s.RELAY_ON)
+              | _put(enabled, s.AMP_FEEDBACK) | _put(safety, s.SAFETY_AMP_DISABLE)
+              | _put(enabled, s.AMP_ENABLED))
+    # Home and limit inputs are active low on the QLA (sawRobotIO1394 mtsDigitalInput1394:
+    # a low bit is "pressed"): with every switch open they read high. The dVRK's clutch,
+    # adapter and tool inputs are among them, so an emulated arm reports none of them.
+    digin = (_put(mv_good, r.DIGIN.MV_FB) | _put(0xF, r.DIGIN.HOME)
+             | _put(0xF, r.DIGIN.POS_LIMIT) | _put(0xF, r.DIGIN.NEG_LIMIT))
+    return status, digin
 
 
 def _channel_quadlets(c: ChannelReading, shifts: tuple) -> tuple[int, ...]:
