@@ -158,6 +158,7 @@ class _Channel:
     # current ADC with the amplifier on (for that current, A) and off, and an idle
     # actuator's whole reading (for the fields it depends on).
     adc_on_current: float = math.nan
+    dac_applied: int | None = None    # the DAC bits current/setpoint were worked out for
     adc_on: int = 0
     adc_off: int | None = None
     idle_key: tuple | None = None
@@ -528,7 +529,13 @@ class EmulatedAmplifier:
 
     def _set_dac(self, c: _Channel, channel: int, dac: int) -> None:
         self.counters.setpoints += 1
-        c.dac = dac
+        if dac == c.dac_applied:
+            # The same setpoint again (a held command, an idle channel): current, setpoint
+            # and clamp are a function of the bits alone and stand as they are.
+            if c.current_limited:
+                self.counters.clamped[channel] += 1
+            return
+        c.dac = c.dac_applied = dac
         act = c.actuator
         if act is None:
             c.current, c.setpoint, c.current_limited = 0.0, dac, False
