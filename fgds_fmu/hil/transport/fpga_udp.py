@@ -118,6 +118,9 @@ class FpgaUdpTransport(Transport[bytes]):
             self._close()
             raise
         self._last_source: tuple[str, int] | None = None
+        self._sock_list = list(self._socks)
+        #: sockets select found readable, not yet read empty
+        self._ready: list[socket.socket] = []
 
     @staticmethod
     def _bind(host: str, port: int) -> socket.socket:
@@ -152,14 +155,19 @@ class FpgaUdpTransport(Transport[bytes]):
         self.counters.sent += 1
 
     def _recv_internal(self, timeout: float | None) -> tuple[bytes | None, bool]:
+        # One select over every socket, then a read of a socket it found readable: a
+        # datagram costs two system calls, however many sockets the boards have (trying
+        # each socket in turn cost one failed read, and its exception, per socket).
         deadline = deadline_after(timeout)
-        socks = list(self._socks)
+        ready = self._ready
         while True:
-            for sock in socks:
+            while ready:
+                sock = ready.pop()
                 try:
                     payload, ancillary, _flags, source = sock.recvmsg(MAX_DATAGRAM, _ANCILLARY)
                 except BlockingIOError:
                     continue
+                ready.append(sock)          # it may hold more: read it again first
                 self._last_source = source[:2]
                 datagram = Datagram(payload)
                 datagram.via, datagram.source = self._socks[sock], source[:2]
@@ -169,10 +177,13 @@ class FpgaUdpTransport(Transport[bytes]):
                         datagram.stamp = sec + 1e-9 * nsec
                 return datagram, True
             left = remaining(deadline)
-            if left == 0.0 or not select.select(socks, [], [], left)[0]:
+            # pop() takes from the end: keep the boards' socket order (select keeps it)
+            ready.extend(reversed(select.select(self._sock_list, [], [], left)[0]))
+            if not ready:
                 return None, True
 
     def _close(self) -> None:
         for sock in self._socks:
             sock.close()
         self._socks.clear()
+        self._sock_list, self._ready = [], []
