@@ -159,6 +159,15 @@ class ControllerAdapter:
         n = len(self.io.actuators)
         self._unwrap = [EncoderUnwrapper() for _ in range(n)]
         self._zero_dac = [a.current_to_dac(0.0).value for a in self.io.actuators]
+        # Per joint, what each period calls (the conversions of psm_io.json, bound once):
+        # _measure's channel, unwrapper and conversions; _step_controller's effort -> DAC.
+        self._joint_io = tuple(
+            (j, a.channel, u.update, a.counts_to_position, a.counts_per_s_to_velocity,
+             a.pot_to_position, a.adc_to_current)
+            for j, (a, u) in enumerate(zip(self.io.actuators, self._unwrap)))
+        self._effort_to_dac = tuple(a.effort_to_dac for a in self.io.actuators)
+        self._channels = channels
+        self._mask = self._joint_mask()
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
         #: pot positions and measured currents of the last sample (diagnostics)
@@ -366,13 +375,17 @@ class ControllerAdapter:
     # --- internals ------------------------------------------------------------------------
     def _measure(self, sample: Reading) -> None:
         self.last_reading = sample
-        for j, act in enumerate(self.io.actuators):
-            ch = sample.channels[act.channel]
-            self.q[j] = act.counts_to_position(self._unwrap[j].update(ch.encoder))
-            if self._velocity == "firmware":
-                self.qd[j] = act.counts_per_s_to_velocity(ch.velocity)
-            self.q_pot[j] = act.pot_to_position(ch.pot)
-            self.current[j] = act.adc_to_current(ch.current)
+        channels, q, qd, q_pot, current = (sample.channels, self.q, self.qd, self.q_pot,
+                                           self.current)
+        firmware = self._velocity == "firmware"
+        for j, channel, unwrap, to_position, to_velocity, pot_to_position, adc_to_current \
+                in self._joint_io:
+            ch = channels[channel]
+            q[j] = to_position(unwrap(ch.encoder))
+            if firmware:
+                qd[j] = to_velocity(ch.velocity)
+            q_pot[j] = pot_to_position(ch.pot)
+            current[j] = adc_to_current(ch.current)
         if self._velocity == "software" and sample.clock is not None:
             # Difference over the amplifier's own sample times, so a late or lost sample
             # stretches dt instead of faking a speed change.
@@ -385,7 +398,7 @@ class ControllerAdapter:
 
     def _supervise(self, now: float, sample: Reading | None, q_ref: np.ndarray) -> None:
         if self.state is AdapterState.DISABLED:
-            if sample is not None and not (sample.amp_enabled_mask & self._joint_mask()):
+            if sample is not None and not (sample.amp_enabled_mask & self._mask):
                 self._confirmed_off = True
             return
         assert self._last_fresh is not None and self._since is not None  # set by control()
@@ -402,12 +415,13 @@ class ControllerAdapter:
             self.disable(f"tracking error: joint {j + 1} |q - q_ref| = {error[j]:.4g} "
                          f"> {self._tolerance[j]:g}")
             return
-        mask = self._joint_mask()
-        on = sample.amp_enabled_mask & mask == mask
+        mask = self._mask
+        enabled = sample.amp_enabled_mask
+        on = enabled & mask == mask
         if self.state is AdapterState.ENABLED and not on:
             why = ("watchdog timeout" if sample.watchdog_timeout
                    else f"safety disable mask {sample.safety_mask:#x}" if sample.safety_mask
-                   else f"enabled mask {sample.amp_enabled_mask:#x}")
+                   else f"enabled mask {enabled:#x}")
             self.disable(f"amplifier off: {why}")
         elif self.state is AdapterState.ENABLING:
             if on and sample.power:
@@ -423,7 +437,7 @@ class ControllerAdapter:
         try:
             tau = np.asarray(self.controller.step(self.q, self.qd, q_ref, qd_ref, qdd_ref),
                              dtype=float)
-            dac = [act.effort_to_dac(t) for act, t in zip(self.io.actuators, tau)]
+            dac = [to_dac(t) for to_dac, t in zip(self._effort_to_dac, tau.tolist())]
         except ValueError as exc:
             self.disable(f"controller error: {exc}")
             return
@@ -448,5 +462,5 @@ class ControllerAdapter:
             else:
                 enable = [None if status.channels[a.channel].amp_status else True
                           for a in self.io.actuators]
-        return board, [AxisRequest(a.channel, dac, en)
-                       for a, dac, en in zip(self.io.actuators, self._dac, enable)]
+        return board, [AxisRequest(channel, dac, en)
+                       for channel, dac, en in zip(self._channels, self._dac, enable)]

@@ -9,9 +9,11 @@ pairs so that packing a block costs shifts and ORs only.
 """
 from __future__ import annotations
 
+import struct
 from typing import TYPE_CHECKING, NamedTuple
 
 from ..wire import fw_packet as fw
+from ..wire.crc import crc32_1394
 from ..wire.fw_packet import ToAll, ToSubnet
 from ..wire.eth_codec import (
     PacketError,
@@ -167,6 +169,11 @@ def _channel_quadlets(c: ChannelReading, shifts: tuple) -> tuple[int, ...]:
 PROTOCOLS = ("srw", "srbw", "bqrw")
 HUB_QUERY_ADDRESS = 0x1800
 _HUB_BLOCK_QUADLETS = 33            # header quadlet + the 32 real-time quadlets
+#: A block response carrying the 32-quadlet real-time block, at once: the five header
+#: quadlets (q0..q3, header CRC), the block, its CRC, then the extra bytes' flags and bus
+#: generation (the other six extra bytes are not used by the host).
+_RT_RESPONSE = struct.Struct(">38IBB6x")
+_RT_QUADLETS = 32
 
 
 class QuadletAnswer(NamedTuple):
@@ -221,6 +228,32 @@ class EthHostLink:
         self._clock = 0.0
         #: valid, new responses to an earlier request than the outstanding one (too late)
         self.unexpected_label = 0
+        # accept()'s fast path: a real-time block response exactly as this board sends it
+        # (every header field at its one nominal value) is unpacked in one go; anything
+        # else takes the general, checked path, which decides and counts why.
+        self._nominal_size = _RT_RESPONSE.size if (
+            protocol != "bqrw" and lay.read_quadlets == _RT_QUADLETS
+            and self.codec.natural_read_order) else -1
+        self._nominal_q0 = (fw.LOCAL_BUS << 6 | fw.HOST_NODE) << 16 | fw.BRESPONSE << 4
+        self._nominal_q1 = (fw.LOCAL_BUS << 6 | self.node) << 16     # rcode 0
+        self._nominal_q3 = (4 * _RT_QUADLETS) << 16
+        self._board_field = self._r.STATUS.BOARD_ID
+        d = self._r.DAC_COMMAND
+        #: command_frames(): DAC_COMMAND (shift, mask) pairs and the constant bits
+        self._dac_fields = (d.CONTROL_MODE, _put(1, d.VALID), d.DAC, _put(1, d.ENABLE_MASK),
+                            d.ENABLE)
+        self._write_prefixes: dict[tuple[int, int, int], bytes] = {}
+        # _reading(): the (shift, mask) of each channel field it takes, flat, and the
+        # channels with an actuator, by their index in the block
+        r, m = self._r, self._r.MOTOR_STATUS
+        self._reading_fields = (
+            *r.ENC_POSITION.POSITION, r.ENC_POSITION.OVERFLOW[0], *r.ENC_PERIOD.PERIOD,
+            r.ENC_PERIOD.DIRECTION[0], r.ENC_PERIOD.OVERFLOW[0],
+            r.ENC_PERIOD.DIRECTION_CHANGE[0], *r.RUN_COUNTER.TIME, r.RUN_COUNTER.OVERFLOW[0],
+            r.ADC.POT[0], r.ADC.CURRENT[0], m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
+            m.SAFETY_AMP_DISABLE[0], *m.LAST_SETPOINT)
+        self._channel_slots = tuple((i, ch) for i, ch in enumerate(CHANNELS)
+                                    if ch in self.channels)
 
     @property
     def counters(self) -> LinkCounters:
@@ -250,10 +283,17 @@ class EthHostLink:
     def accept(self, packet: bytes) -> bool:
         """Decode one response; True if it answers the outstanding request."""
         counters = self._counters
-        response = counters.admit(self._decode, packet)
-        if response is None:
-            return False
-        tl, block, generation = response
+        nominal = self._nominal(packet)
+        data: RealtimeRead | None
+        if nominal is not None:
+            counters.received += 1
+            tl, data, generation = nominal
+        else:
+            response = counters.admit(self._decode, packet)
+            if response is None:
+                return False
+            tl, block, generation = response
+            data = None
         index = self._read_of_label.get(tl)
         if index is None:
             self.unexpected_label += 1        # answers nothing this host read
@@ -263,16 +303,43 @@ class EthHostLink:
         if tl != self._pending:
             self.unexpected_label += 1
             return False
-        try:
-            data = self.codec.unpack_realtime_read(self._own_block(block))
-        except PacketError as exc:
-            counters.rejected[exc.reason] += 1
-            return False
+        if data is None:
+            try:
+                data = self.codec.unpack_realtime_read(self._own_block(block))
+            except PacketError as exc:
+                counters.rejected[exc.reason] += 1
+                return False
         counters.accepted += 1
         self._pending = None
         self.bus_generation = generation
         self._sample = self._reading(data)
         return True
+
+    def _nominal(self, packet: bytes) -> tuple[int, RealtimeRead, int] | None:
+        """(label, block, bus generation) of a real-time block response that every check of
+        the general path (:meth:`_decode`, ``unpack_realtime_read``) would pass: 160
+        bytes, q0 from this board to the host with tcode 7, q1 this board with rcode 0, q2
+        0, 128 data bytes, CRCs zero or right (right with ``strict``), this board's ID in
+        STATUS. None for anything else, which then takes the general path."""
+        if type(packet) is not bytes or len(packet) != self._nominal_size:
+            return None
+        q = _RT_RESPONSE.unpack(packet)
+        q0 = q[0]
+        if (q0 & ~(fw.TL_MASK << 10) != self._nominal_q0 or q[1] != self._nominal_q1
+                or q[2] or q[3] != self._nominal_q3):
+            return None
+        strict = self.strict
+        if (q[4] or strict) and q[4] != crc32_1394(packet[:16]):
+            return None
+        if (q[37] or strict) and q[37] != crc32_1394(packet[20:148]):
+            return None
+        shift, mask = self._board_field
+        if q[6] >> shift & mask != self.board_id:
+            return None
+        return ((q0 >> 10) & fw.TL_MASK,
+                RealtimeRead(q[5], q[6], q[7], q[8], q[9:13], q[13:17], q[17:21], q[21:25],
+                             q[25:29], q[29:33], q[33:37]),
+                q[39])
 
     def _own_block(self, block: bytes) -> bytes:
         """The real-time block of this board: the whole response, or (bqrw) its block in
@@ -334,35 +401,23 @@ class EthHostLink:
         r = self._r
         self._clock += (d.timestamp + 1) / SYSCLK_HZ
         s = d.status
-        pos_s, pos_m = r.ENC_POSITION.POSITION
-        ovf_s = r.ENC_POSITION.OVERFLOW[0]
-        per_s, per_m = r.ENC_PERIOD.PERIOD
-        dir_s, pov_s, chg_s = (r.ENC_PERIOD.DIRECTION[0], r.ENC_PERIOD.OVERFLOW[0],
-                               r.ENC_PERIOD.DIRECTION_CHANGE[0])
-        run_s, run_m = r.RUN_COUNTER.TIME
-        run_ov = r.RUN_COUNTER.OVERFLOW[0]
-        pot_s, cur_s = r.ADC.POT[0], r.ADC.CURRENT[0]
-        m = r.MOTOR_STATUS
-        on_s, req_s, saf_s = (m.AMP_STATUS[0], m.AMP_ENABLE_REQUEST[0],
-                              m.SAFETY_AMP_DISABLE[0])
-        set_s, set_m = m.LAST_SETPOINT
+        (pos_s, pos_m, ovf_s, per_s, per_m, dir_s, pov_s, chg_s, run_s, run_m, run_ov,
+         pot_s, cur_s, on_s, req_s, saf_s, set_s, set_m) = self._reading_fields
+        enc_position, enc_period, run_counter, adc, motor_status = (
+            d.enc_position, d.enc_period, d.run_counter, d.adc, d.motor_status)
         channels = {}
-        for i, ch in enumerate(CHANNELS):
-            if ch not in self.channels:
-                continue
-            period, mstat, run, adc = (d.enc_period[i], d.motor_status[i], d.run_counter[i],
-                                       d.adc[i])
+        for i, ch in self._channel_slots:
+            period, mstat, run, a, pos = (enc_period[i], motor_status[i], run_counter[i],
+                                          adc[i], enc_position[i])
             velocity = encoder_period_to_counts_per_s(
                 period >> per_s & per_m, bool(period >> dir_s & 1), bool(period >> pov_s & 1),
                 bool(period >> chg_s & 1))
             channels[ch] = ChannelReading(
-                encoder=d.enc_position[i] >> pos_s & pos_m,
-                overflow=bool(d.enc_position[i] >> ovf_s & 1), velocity=velocity,
-                since_edge_s=None if run >> run_ov & 1 else (run >> run_s & run_m) / SYSCLK_HZ,
-                pot=adc >> pot_s & 0xFFFF, current=adc >> cur_s & 0xFFFF,
-                amp_status=bool(mstat >> on_s & 1), enable_request=bool(mstat >> req_s & 1),
-                safety_amp_disable=bool(mstat >> saf_s & 1),
-                current_limited=False, setpoint=mstat >> set_s & set_m)
+                pos >> pos_s & pos_m, bool(pos >> ovf_s & 1), velocity,
+                None if run >> run_ov & 1 else (run >> run_s & run_m) / SYSCLK_HZ,
+                a >> pot_s & 0xFFFF, a >> cur_s & 0xFFFF,
+                bool(mstat >> on_s & 1), bool(mstat >> req_s & 1), bool(mstat >> saf_s & 1),
+                False, mstat >> set_s & set_m)
         st = r.STATUS
         return Reading(self._clock, bool(_get(s, st.PWR_ENABLE)), bool(_get(s, st.MV_GOOD)),
                        bool(_get(s, st.RELAY_ON)), bool(_get(s, st.WATCHDOG_TIMEOUT)), channels)
@@ -379,13 +434,13 @@ class EthHostLink:
                 _put(board.watchdog_ticks, r.WATCHDOG.PERIOD), no_forward=True,
                 bus_generation=gen))
         words = [0] * len(CHANNELS)
-        d = r.DAC_COMMAND
+        (mode_s, mode_m), valid, (dac_s, dac_m), enable_mask, (en_s, en_m) = self._dac_fields
         for axis in axes:
-            word = _put(axis.mode, d.CONTROL_MODE)
+            word = (axis.mode & mode_m) << mode_s
             if axis.dac is not None:
-                word |= _put(1, d.VALID) | _put(axis.dac, d.DAC)
+                word |= valid | (axis.dac & dac_m) << dac_s
             if axis.enable is not None:
-                word |= _put(1, d.ENABLE_MASK) | _put(axis.enable, d.ENABLE)
+                word |= enable_mask | (axis.enable & en_m) << en_s
             words[axis.channel - 1] = word
         b = r.BOARD_CONTROL
         control = 0
@@ -394,11 +449,20 @@ class EthHostLink:
         if board is not None and board.relay is not None:
             control |= _put(1, b.SAFETY_RELAY_MASK) | _put(board.relay, b.SAFETY_RELAY)
         block = self.codec.pack_write_block(words, control)
-        if self.protocol == "srw":
-            packets.append(fw.encode_block_write(self.node, self._label(), 0, block,
-                                                 no_forward=True, bus_generation=gen))
-        else:
-            packets.append(ToAll(fw.encode_block_write(fw.BROADCAST_NODE, self._label(), 0,
-                                                       block, no_forward=True,
-                                                       bus_generation=gen)))
+        packets.append(self._block_write(self._label(), block))
         return packets
+
+    def _block_write(self, tl: int, block: bytes) -> bytes:
+        """The real-time block write with label ``tl``: to this board (srw) or node 0x3F.
+        Control word, header and header CRC depend only on the label, the bus generation
+        and the block's length: each is framed once by ``fw.encode_block_write`` and
+        kept; the data and its CRC are appended per packet."""
+        key = (tl, self.bus_generation, len(block))
+        prefix = self._write_prefixes.get(key)
+        if prefix is None:
+            node = self.node if self.protocol == "srw" else fw.BROADCAST_NODE
+            packet = fw.encode_block_write(node, tl, 0, block, no_forward=True,
+                                           bus_generation=self.bus_generation)
+            prefix = self._write_prefixes[key] = packet[:len(packet) - len(block) - 4]
+        packet = prefix + block + crc32_1394(block).to_bytes(4, "big")
+        return packet if self.protocol == "srw" else ToAll(packet)

@@ -481,6 +481,12 @@ class QlaEthCodec:
         return data
 
     @property
+    def natural_read_order(self) -> bool:
+        """True if the layout's real-time read is in :class:`RealtimeRead`'s own order (the
+        Rev 8/9 block: scalars, then each per-channel group channel by channel)."""
+        return self._natural_read_order
+
+    @property
     def write_block_bytes(self) -> int:
         return self._write_bytes
 
