@@ -3,6 +3,8 @@ in another, side by side with the real dVRK host library doing the same exchange
 
     sudo .venv/bin/python tools/bench_deployment.py [--rate 1500] [--seconds 60]
                                                     [--amp1394-loop PATH] [--rt-priority N]
+                                                    [--host-rt-priority N] [--host-cpu LIST]
+                                                    [--rounds K]
 
 Both runs use a fresh ``fgds amp --transport udp`` (boards 6 and 7, the native plant) in a
 network namespace holding only loopback (the script re-runs itself under ``unshare -n``;
@@ -14,7 +16,14 @@ prints one row each: overruns (cycles ending after the next deadline), the excha
 (adapter: read request to response; library: ReadAllBoards + WriteAllBoards) p50/p99,
 feedback losses (20 ms without a sample: the adapter disables), and the ratio of the
 overrun shares. Timings on a shared 2-core machine vary by 2-5x between runs: compare the
-rows of one run.
+rows of one run. ``--rounds K`` runs the two sides K times, alternating (adapter, library,
+adapter, ...), so that both see the same load; the table has one row per run and the ratio
+is that of the summed overruns.
+
+``--rt-priority`` puts the emulator under SCHED_FIFO; ``--host-rt-priority`` and
+``--host-cpu`` put both host sides -- ``fgds adapter --rt-priority N --cpu LIST`` and the
+library's loop under ``chrt -f N`` / ``taskset -c LIST`` -- under the same scheduling, as a
+dVRK host runs its IO thread.
 """
 from __future__ import annotations
 
@@ -47,12 +56,15 @@ def _amp(seconds: float, rt_priority: int | None) -> subprocess.Popen:
     return amp
 
 
-def run_adapter(rate: float, seconds: float, rt_priority: int | None) -> dict:
+def run_adapter(rate: float, seconds: float, rt_priority: int | None,
+                host_priority: int | None = None, host_cpu: str | None = None) -> dict:
     amp = _amp(seconds + 5, rt_priority)
+    scheduling = ((["--rt-priority", str(host_priority)] if host_priority else [])
+                  + (["--cpu", host_cpu] if host_cpu else []))
     try:
         out = subprocess.run(FGDS + ["adapter", "--transport", "udp", "--ip", "127.0.0.1",
                                      "--rate", f"{rate:g}", "--duration", f"{seconds:g}",
-                                     "--json"],
+                                     "--json", *scheduling],
                              capture_output=True, text=True, cwd=ROOT, timeout=seconds + 60)
     finally:
         amp.kill()
@@ -73,11 +85,15 @@ def run_adapter(rate: float, seconds: float, rt_priority: int | None) -> dict:
             "missed": d["adapter"]["missed"], "end": d["reason"] or "ran to the end"}
 
 
-def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None) -> dict:
+def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None,
+                host_priority: int | None = None, host_cpu: str | None = None) -> dict:
     amp = _amp(seconds + 10, rt_priority)
+    scheduling = ((["chrt", "-f", str(host_priority)] if host_priority else [])
+                  + (["taskset", "-c", host_cpu] if host_cpu else []))
     try:
         # Board 6 alone: the same exchange as the adapter (one read, one write a cycle).
-        out = subprocess.run([loop, "-pudp:127.0.0.1", "-b6", f"-r{rate:g}", f"-t{seconds:g}"],
+        out = subprocess.run([*scheduling, loop, "-pudp:127.0.0.1", "-b6", f"-r{rate:g}",
+                              f"-t{seconds:g}"],
                              capture_output=True, text=True, timeout=seconds + 60)
     finally:
         amp.kill()
@@ -97,10 +113,27 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=60.0, help="per side (default 60)")
     p.add_argument("--amp1394-loop", help="a build of tools/dvrk_host/amp1394_loop.cpp")
     p.add_argument("--rt-priority", type=int, help="run the emulator under SCHED_FIFO N")
+    p.add_argument("--host-rt-priority", type=int,
+                   help="run both host sides under SCHED_FIFO N (adapter --rt-priority, chrt)")
+    p.add_argument("--host-cpu", help="run both host sides on these CPUs (adapter --cpu, "
+                                      "taskset -c), e.g. 1")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="alternate the two sides this many times (default 1)")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not (args.rate > 0 and args.seconds > 0):
         p.error("--rate and --seconds must be > 0")
+    for name in ("rt_priority", "host_rt_priority"):
+        value = getattr(args, name)
+        if value is not None and not 1 <= value <= 99:
+            p.error(f"--{name.replace('_', '-')} must be 1..99")
+    if args.rounds < 1:
+        p.error("--rounds must be >= 1")
+    if args.host_cpu is not None and not all(c.isdigit() for c in args.host_cpu.split(",")):
+        p.error(f"--host-cpu {args.host_cpu!r}: expected CPU numbers like 1 or 0,1")
+    for tool, needed in (("chrt", args.host_rt_priority), ("taskset", args.host_cpu)):
+        if needed is not None and args.amp1394_loop and not shutil.which(tool):
+            p.error(f"--host-{'rt-priority' if tool == 'chrt' else 'cpu'} needs {tool}")
     if args.amp1394_loop and not os.access(args.amp1394_loop, os.X_OK):
         p.error(f"--amp1394-loop {args.amp1394_loop}: not an executable")
     if not args.inside:
@@ -112,22 +145,33 @@ def main(argv=None) -> int:
                    str(Path(__file__).resolve()), "--inside", *(argv if argv is not None
                                                                    else sys.argv[1:])]
         return subprocess.call(command)
-    rows = [run_adapter(args.rate, args.seconds, args.rt_priority)]
-    if args.amp1394_loop:
-        rows.append(run_library(args.amp1394_loop, args.rate, args.seconds, args.rt_priority))
+    host = (args.host_rt_priority, args.host_cpu)
+    rows = []
+    for _ in range(args.rounds):
+        rows.append(run_adapter(args.rate, args.seconds, args.rt_priority, *host))
+        if args.amp1394_loop:
+            rows.append(run_library(args.amp1394_loop, args.rate, args.seconds,
+                                    args.rt_priority, *host))
     print(f"deployment timing at {args.rate:g} Hz, {args.seconds:g} s each, emulator "
-          f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'SCHED_OTHER'}")
+          f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'SCHED_OTHER'}, "
+          f"hosts {'SCHED_FIFO ' + str(args.host_rt_priority) if args.host_rt_priority else 'SCHED_OTHER'}"
+          f"{' on CPU ' + args.host_cpu if args.host_cpu else ''}")
     print(f"{'side':<16} {'cycles':>7} {'overruns':>9} {'exchange p50':>13} {'p99':>8} "
           f"{'missed':>7} {'losses':>7}  end")
     for r in rows:
         print(f"{r['side']:<16} {r['cycles']:>7} {r['overrun_percent']:>8.2f}% "
               f"{r['p50_us']:>10.0f} us {r['p99_us']:>5.0f} us {r['missed']:>7} "
               f"{r['feedback_losses']:>7}  {r['end']}")
-    if len(rows) == 2 and rows[1]["overrun_percent"] > 0:
-        print(f"overrun ratio adapter / library: "
-              f"{rows[0]['overrun_percent'] / rows[1]['overrun_percent']:.2f}")
-    elif len(rows) == 2:
-        print("overrun ratio adapter / library: library had no overrun")
+    adapter = [r for r in rows if r["side"] == "fgds adapter"]
+    library = [r for r in rows if r["side"] != "fgds adapter"]
+    if library:
+        share = [sum(r["overrun_percent"] * r["cycles"] for r in side)
+                 / max(1, sum(r["cycles"] for r in side)) for side in (adapter, library)]
+        if share[1] > 0:
+            print(f"overrun ratio adapter / library: {share[0] / share[1]:.2f} "
+                  f"({share[0]:.2f} % vs {share[1]:.2f} %)")
+        else:
+            print("overrun ratio adapter / library: library had no overrun")
     disabled = [r["side"] for r in rows if r["end"] != "ran to the end" or r["feedback_losses"]]
     if disabled:
         print(f"bench_deployment: the loop did not run to the end on: {', '.join(disabled)}",

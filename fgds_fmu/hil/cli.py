@@ -41,6 +41,17 @@ _port = _int_in(0, 0xFFFF, "port", "a port number")
 _priority = _int_in(1, 99, "priority")
 
 
+def _cpu_list(text: str) -> tuple[int, ...]:
+    try:
+        cpus = tuple(sorted({int(part) for part in text.split(",")}))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected CPU numbers like 0 or 0,1, got {text!r}") \
+            from None
+    if not cpus or cpus[0] < 0:
+        raise argparse.ArgumentTypeError(f"expected CPU numbers >= 0, got {text!r}")
+    return cpus
+
+
 def _ipv4(text: str) -> str:
     import ipaddress
     try:
@@ -172,6 +183,13 @@ def add_commands(subparsers) -> None:
     d.add_argument("--io-config", help="IO configuration (psm_io.json format or a "
                                        "sawRobotIO1394 JSON file; default: the shipped PSM1)")
     d.add_argument("--controller", choices=_CONTROLLERS, default="fgds")
+    d.add_argument("--rt-priority", type=_priority, metavar="N",
+                   help="run under SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE), "
+                        "as a dVRK host runs its IO thread: other processes on the machine "
+                        "then cannot delay a cycle")
+    d.add_argument("--cpu", type=_cpu_list, metavar="LIST",
+                   help="run only on these CPUs (comma-separated numbers, e.g. 1), away from "
+                        "other real-time work")
     d.set_defaults(func=cmd_adapter)
 
 
@@ -340,6 +358,19 @@ def set_realtime_priority(priority: int) -> None:
                          f"CAP_SYS_NICE") from None
 
 
+def set_cpu_affinity(cpus: tuple[int, ...]) -> None:
+    """Run this process on ``cpus`` only; ValueError with the reason if refused."""
+    import os
+
+    try:
+        os.sched_setaffinity(0, cpus)
+    except (OSError, AttributeError) as exc:
+        available = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        raise ValueError(f"--cpu {','.join(map(str, cpus))}: affinity refused "
+                         f"({getattr(exc, 'strerror', None) or exc}); this process may run on "
+                         f"CPUs {','.join(map(str, available)) or '?'}") from None
+
+
 def default_box_config():
     """The shipped PSM1 configuration with its instrument actuators (boards 6 and 7) when
     the sawRobotIO1394-format file is there, else the joints-only psm_io.json."""
@@ -363,6 +394,11 @@ def cmd_adapter(args) -> int:
     meter = RoundTripMeter() if args.transport == "udp" else None
     if args.assign_ip and args.ip is None:
         raise UsageError("--assign-ip needs --ip (the address to give the boards)")
+    # Scheduling first: refused, nothing has been sent to the board yet.
+    if args.cpu is not None:
+        set_cpu_affinity(args.cpu)
+    if args.rt_priority is not None:
+        set_realtime_priority(args.rt_priority)
     io = load_io_config(args.io_config) if args.io_config else None
     adapter = open_adapter(args.transport, channel=args.channel, bind=args.bind,
                            peer=args.peer, ip=args.ip, controller=args.controller,

@@ -87,6 +87,8 @@ def test_hil_realtime_prints_timing(capsys):
     (["adapter", "--transport", "udp"], "--peer HOST:PORT (or --ip of the controller box) is required", 2),
     (["adapter", "--assign-ip"], "--assign-ip needs --ip", 2),
     (["adapter", "--transport", "udp", "--peer", "localhost"], "is not HOST:PORT", 2),
+    # refused before anything is sent (an impossible CPU: the test process keeps its own)
+    (["adapter", "--ip", "127.0.0.1", "--cpu", "100000"], "--cpu 100000: affinity refused", 1),
 ])
 def test_bad_input_gives_one_line_errors(capsys, argv, message, exit_code):
     """Bad arguments exit 2 (argparse's convention), failures of the run exit 1."""
@@ -99,6 +101,9 @@ def test_bad_input_gives_one_line_errors(capsys, argv, message, exit_code):
     (["amp", "--ip", "localhost"], "not an IPv4 address"),
     (["amp", "--port", "99999"], "port must be 0..65535"),
     (["amp", "--rt-priority", "0"], "must be 1..99"),
+    (["adapter", "--rt-priority", "100"], "must be 1..99"),
+    (["adapter", "--cpu", "one"], "expected CPU numbers like 0 or 0,1"),
+    (["adapter", "--cpu", "-1"], "expected CPU numbers >= 0"),
 ])
 def test_bad_values_are_argparse_errors(capsys, argv, message):
     with pytest.raises(SystemExit) as done:
