@@ -187,6 +187,11 @@ def add_commands(subparsers) -> None:
                    help="run under SCHED_FIFO priority N (1-99; needs root or CAP_SYS_NICE), "
                         "as a dVRK host runs its IO thread: other processes on the machine "
                         "then cannot delay a cycle")
+    d.add_argument("--response-wait", choices=("period", "receive"), default="period",
+                   help="udp: how long to wait for a read's answer: period (default) until "
+                        "3/4 of the period, a later answer is a missed period; receive: as "
+                        "the dVRK host library's blocking read, up to its 20 ms receive "
+                        "timeout, a late answer making the cycle late (an overrun)")
     d.add_argument("--cpu", type=_cpu_list, metavar="LIST",
                    help="run only on these CPUs (comma-separated numbers, e.g. 1), away from "
                         "other real-time work")
@@ -424,7 +429,8 @@ def cmd_adapter(args) -> int:
             errors.append(cycle.q - cycle.q_ref)
 
     try:
-        stats = drive_adapter(adapter, 1.0 / args.rate, args.duration, on_cycle)
+        stats = drive_adapter(adapter, 1.0 / args.rate, args.duration, on_cycle,
+                              response_wait=args.response_wait)
         adapter.power_off()
     finally:
         adapter.transport.close()

@@ -52,7 +52,7 @@ from ..model.kinematics import tip_position_fast
 from ..result_table import CLOSED_LOOP, Layout, code, joint
 from ..sim import SimResult
 from ..units import JOINT, JOINT_RATE
-from .adapter import AdapterState, ControllerAdapter, Cycle
+from .adapter import FEEDBACK_TIMEOUT_S, AdapterState, ControllerAdapter, Cycle
 from .amplifier import EmulatedAmplifier
 from .links.base import base_transport
 from .timing import Periodic, RoundTripMeter, percentiles_us
@@ -287,18 +287,28 @@ class RealtimeHeap:
 #: share of a UDP period kept for the controller step and the write (the rest may be spent
 #: waiting for the read response)
 UDP_CONTROL_SHARE = 0.25
+#: how long :func:`drive_adapter` waits for a UDP read response (see there)
+RESPONSE_WAITS = ("period", "receive")
 
 
 def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
-                  on_cycle: Callable[[Cycle], None] | None = None) -> dict:
+                  on_cycle: Callable[[Cycle], None] | None = None,
+                  response_wait: str = "period") -> dict:
     """The adapter in real time for ``duration`` s; returns its timing statistics.
 
     CAN: each cycle waits for the amplifier's next burst (at most two periods, then the
     period counts as missed). UDP: a :class:`Periodic` cycle of read request, response,
-    control. The response is waited for until ``1 - UDP_CONTROL_SHARE`` of the period has
-    gone, leaving the rest for the controller step and the write: like the host library's
-    blocking read, but never past the next deadline.
+    control. ``response_wait`` "period": the response is waited for until
+    ``1 - UDP_CONTROL_SHARE`` of the period has gone, leaving the rest for the controller
+    step and the write, never past the next deadline (a later answer is a missed period).
+    "receive": as the host library's blocking read (``ReadAllBoards``), up to its receive
+    timeout, :data:`~.adapter.FEEDBACK_TIMEOUT_S` after the request: a late answer is
+    used and makes the cycle late (an overrun, whose missed deadlines are skipped).
     """
+    if response_wait not in RESPONSE_WAITS:
+        raise ValueError(f"response_wait must be one of {RESPONSE_WAITS}, got {response_wait!r}")
+    wait = ((1.0 - UDP_CONTROL_SHARE) * period if response_wait == "period"
+            else FEEDBACK_TIMEOUT_S)
     heap = RealtimeHeap().__enter__()
     end = time.monotonic() + duration
     starts: list[float] = []
@@ -311,8 +321,8 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
             if schedule is not None:
                 deadline = schedule.wait()
                 adapter.open_cycle()
-                adapter.poll(timeout=max(0.0, deadline + (1.0 - UDP_CONTROL_SHARE) * period
-                                         - time.monotonic()))
+                start = deadline if response_wait == "period" else time.monotonic()
+                adapter.poll(timeout=max(0.0, start + wait - time.monotonic()))
             else:
                 adapter.poll(timeout=2.0 * period)
             starts.append(time.monotonic())

@@ -326,3 +326,35 @@ def test_realtime_mode_runs(transport):
     states = run.result.data["adapter_state"]
     assert (states == 1).any(), "the adapter never got the amplifiers enabled"
     assert run.summary()["mode"] == "realtime"
+
+
+def test_drive_adapter_waits_for_answers_as_asked():
+    """``response_wait``: "period" gives up on an answer within the period, "receive"
+    blocks up to the 20 ms receive timeout as the library's read does; either way no
+    answer for 20 ms disables (feedback lost). A bad choice is a ValueError."""
+    import socket
+
+    from fgds_fmu.hil.adapter import AdapterState
+    from fgds_fmu.hil.loop import drive_adapter
+
+    silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # a board that never answers
+    silent.bind(("127.0.0.1", 0))
+    cycles = {}
+    try:
+        for wait in ("period", "receive"):
+            transport = UdpTransport(silent.getsockname())
+            adapter = ControllerAdapter(transport, make_controller("fgds", period=1e-3),
+                                        SinusoidTrajectory())
+            try:
+                with pytest.raises(ValueError, match="response_wait must be one of"):
+                    drive_adapter(adapter, 1e-3, 0.01, response_wait="forever")
+                stats = drive_adapter(adapter, 1e-3, 0.1, response_wait=wait)
+            finally:
+                transport.close()
+            assert adapter.state is AdapterState.DISABLED
+            assert adapter.reason.startswith("feedback lost")
+            cycles[wait] = stats["cycles"]
+    finally:
+        silent.close()
+    # 100 periods of 1 ms: "period" runs most of them, "receive" blocks 20 ms per read
+    assert cycles["receive"] < cycles["period"]
