@@ -23,7 +23,10 @@ is that of the summed overruns.
 ``--rt-priority`` puts the emulator under SCHED_FIFO; ``--host-rt-priority`` and
 ``--host-cpu`` put both host sides -- ``fgds adapter --rt-priority N --cpu LIST`` and the
 library's loop under ``chrt -f N`` / ``taskset -c LIST`` -- under the same scheduling, as a
-dVRK host runs its IO thread.
+dVRK host runs its IO thread. The adapter waits for each answer as the library's
+``ReadAllBoards`` does (``--response-wait receive``, up to the 20 ms receive timeout);
+``--response-wait period`` measures its default instead (answers after 3/4 of the period
+are missed).
 """
 from __future__ import annotations
 
@@ -57,14 +60,16 @@ def _amp(seconds: float, rt_priority: int | None) -> subprocess.Popen:
 
 
 def run_adapter(rate: float, seconds: float, rt_priority: int | None,
-                host_priority: int | None = None, host_cpu: str | None = None) -> dict:
+                host_priority: int | None = None, host_cpu: str | None = None,
+                response_wait: str = "receive") -> dict:
     amp = _amp(seconds + 5, rt_priority)
     scheduling = ((["--rt-priority", str(host_priority)] if host_priority else [])
                   + (["--cpu", host_cpu] if host_cpu else []))
     try:
         out = subprocess.run(FGDS + ["adapter", "--transport", "udp", "--ip", "127.0.0.1",
                                      "--rate", f"{rate:g}", "--duration", f"{seconds:g}",
-                                     "--json", *scheduling],
+                                     "--json", "--response-wait", response_wait,
+                                     *scheduling],
                              capture_output=True, text=True, cwd=ROOT, timeout=seconds + 60)
     finally:
         amp.kill()
@@ -78,11 +83,16 @@ def run_adapter(rate: float, seconds: float, rt_priority: int | None,
     if d is None:
         raise SystemExit(f"bench_deployment: fgds adapter failed: {out.stderr.strip()}")
     t = d["timing"]
+    # The run ends with the adapter's own power-off: any other disable, or no sample at
+    # all, is a failure (as fgds adapter's exit status says).
+    disabled = [k for k in d["adapter"]["disables"] if k != "power off"]
+    end = (d["reason"] if disabled else "no feedback" if not d["adapter"]["fresh"]
+           else "ran to the end")
     return {"side": "fgds adapter", "cycles": t["cycles"],
             "overrun_percent": t["schedule"]["overrun_percent"],
             "p50_us": t["latency"]["p50_us"], "p99_us": t["latency"]["p99_us"],
             "feedback_losses": d["adapter"]["disables"].get("feedback lost", 0),
-            "missed": d["adapter"]["missed"], "end": d["reason"] or "ran to the end"}
+            "missed": d["adapter"]["missed"], "end": end}
 
 
 def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None,
@@ -117,6 +127,9 @@ def main(argv=None) -> int:
                    help="run both host sides under SCHED_FIFO N (adapter --rt-priority, chrt)")
     p.add_argument("--host-cpu", help="run both host sides on these CPUs (adapter --cpu, "
                                       "taskset -c), e.g. 1")
+    p.add_argument("--response-wait", choices=("receive", "period"), default="receive",
+                   help="the adapter's --response-wait (default receive: a blocking read "
+                        "with the 20 ms receive timeout, as the library's loop does)")
     p.add_argument("--rounds", type=int, default=1,
                    help="alternate the two sides this many times (default 1)")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
@@ -148,14 +161,16 @@ def main(argv=None) -> int:
     host = (args.host_rt_priority, args.host_cpu)
     rows = []
     for _ in range(args.rounds):
-        rows.append(run_adapter(args.rate, args.seconds, args.rt_priority, *host))
+        rows.append(run_adapter(args.rate, args.seconds, args.rt_priority, *host,
+                                args.response_wait))
         if args.amp1394_loop:
             rows.append(run_library(args.amp1394_loop, args.rate, args.seconds,
                                     args.rt_priority, *host))
     print(f"deployment timing at {args.rate:g} Hz, {args.seconds:g} s each, emulator "
           f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'SCHED_OTHER'}, "
           f"hosts {'SCHED_FIFO ' + str(args.host_rt_priority) if args.host_rt_priority else 'SCHED_OTHER'}"
-          f"{' on CPU ' + args.host_cpu if args.host_cpu else ''}")
+          f"{' on CPU ' + args.host_cpu if args.host_cpu else ''}; adapter --response-wait "
+          f"{args.response_wait}")
     print(f"{'side':<16} {'cycles':>7} {'overruns':>9} {'exchange p50':>13} {'p99':>8} "
           f"{'missed':>7} {'losses':>7}  end")
     for r in rows:
