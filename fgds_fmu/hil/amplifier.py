@@ -250,6 +250,9 @@ class EmulatedAmplifier:
         self.plant_params = plant_params
         self._plant = make_plant(plant, plant_params, q0, qd0)
         self._clock = clock if clock is not None else _wall_clock()
+        # On the wall clock a datagram's kernel receive stamp says when it arrived, so its
+        # commands and writes take effect then, not when a stalled emulator gets to them.
+        self._stamps_on_clock = clock is None
         self._meter = meter
         self._brakes = brakes
         self._mv_good_delay = mv_good_delay
@@ -341,9 +344,19 @@ class EmulatedAmplifier:
                         key = read_key(r)
                         if key is not None:
                             latest[getattr(f, "source", None), key] = i
+        stamped = self._stamps_on_clock and any(
+            getattr(f, "stamp", None) is not None for f in batch)
+        if stamped:
+            # The stamps are CLOCK_REALTIME (SO_TIMESTAMPNS); the clock is monotonic.
+            wall_now, clock_now = time.time(), self._clock()
         for i, (f, requests) in enumerate(accepted):
             if not requests:
                 continue
+            at = None
+            if stamped:
+                stamp = getattr(f, "stamp", None)
+                if stamp is not None:
+                    at = clock_now - (wall_now - stamp)
             if latest:
                 source = getattr(f, "source", None)
                 assert read_key is not None      # latest is filled only with it
@@ -352,7 +365,7 @@ class EmulatedAmplifier:
                 self.counters.superseded += len(requests) - len(kept)
                 requests = kept
             self.transport.reply_to(f)
-            self._apply(requests, min_step)
+            self._apply(requests, min_step, at)
         stamps = [s for s in (getattr(f, "stamp", None) for f in batch) if s is not None]
         if stamps:
             self._count_lags(time.time(), stamps)
@@ -463,10 +476,19 @@ class EmulatedAmplifier:
         return (c.enable_request and not c.safety_disable and not b.watchdog_timeout
                 and self._amps_released(b, t))
 
-    def _apply(self, requests, min_step: float) -> None:
+    def _apply(self, requests, min_step: float, at: float | None = None) -> None:
+        """Apply ``requests`` at ``at`` (s on the clock: when they arrived, if known) or now.
+
+        Taken at arrival, the writes of a host that kept its period keep the watchdog
+        (BoardRegs.v: it counts between writes received) across a stall of the emulator,
+        and reads are answered from the state of that instant, as a real FPGA would.
+        """
         if not requests:
             return
         now = self._clock()
+        if at is not None:
+            # Never before what was already integrated, never in the future.
+            now = min(now, max(self._time, at))
         expiry = self._watchdog_expiry()
         # Always integrate across a watchdog expiry: a late write must not save the board.
         if now - self._time >= min_step or (expiry is not None and expiry[0] <= now + _EPS):

@@ -229,6 +229,10 @@ def serve_amplifier(amplifier: EmulatedAmplifier, period: float, stop: threading
     with RealtimeHeap() as heap:
         while not stop.is_set():
             schedule.wait(idle=lambda remaining: amplifier.poll(remaining, min_step))
+            # What queued while this thread was not running (a late wake-up) is applied at
+            # its arrival before the tick advances the plant and judges the watchdog: a
+            # host that kept writing must not trip it.
+            amplifier.poll(0.0, min_step)
             amplifier.tick(max_age)
             heap.idle()
     return schedule

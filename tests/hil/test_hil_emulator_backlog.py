@@ -12,6 +12,7 @@ from fgds_fmu.hil.wire import fw_packet as fw
 from fgds_fmu.hil.amplifier import EmulatedAmplifier
 from fgds_fmu.hil.cli import default_box_config
 from fgds_fmu.hil.transport.fpga_udp import Datagram, FpgaUdpTransport
+from fgds_fmu.hil.io_config import WATCHDOG_TICK_S
 from fgds_fmu.hil.loop import SimClock
 
 RT_BYTES = 4 * 32                 # the Rev 8/9 real-time block read
@@ -186,3 +187,92 @@ def test_frames_without_a_receive_stamp_count_no_lag(box):
     amp.poll()
     assert amp.counters.answer_lag_max_s == 0.0
     assert amp.counters.answered_after_1ms == 0
+
+
+@pytest.fixture
+def wall_box():
+    """Boards on the wall clock, as `fgds amp` runs them: datagram stamps are arrivals."""
+    wire = AddressedWire()
+    amp = EmulatedAmplifier(wire, io_config=default_box_config())
+    amp.start()
+    yield amp, wire, time.time()
+    amp.close()
+
+
+def board6_watchdog_trips(amp) -> list[float]:
+    return [t for t, kind, board, _ in amp.trips_by_board if kind == "watchdog" and board == 6]
+
+
+def test_writes_that_arrived_in_time_keep_the_watchdog_across_a_stall(wall_box):
+    amp, wire, start = wall_box
+    period = amp.watchdog_ticks(6) * WATCHDOG_TICK_S
+    # The host wrote every 2/3 of the watchdog period; the emulator was stalled meanwhile
+    # and takes them all at once, four periods after start.
+    arrivals = [start + k * 2 / 3 * period for k in range(6)]
+    time.sleep(max(0.0, arrivals[-1] + 0.2 * period - time.time()))
+    for stamp in arrivals:
+        queue(wire, fw.encode_quadlet_write(6, 1, 0, 0x000C0000, no_forward=True), 6,
+              stamp=stamp)
+    amp.poll()
+    assert board6_watchdog_trips(amp) == []
+    # Without further writes it trips one watchdog period after the last one arrived.
+    time.sleep(1.5 * period)
+    amp.tick()
+    (trip,) = board6_watchdog_trips(amp)
+    assert trip == pytest.approx(arrivals[-1] - start + period, abs=0.25 * period)
+
+
+def test_a_write_that_arrived_late_does_not_save_the_board(wall_box):
+    amp, wire, start = wall_box
+    period = amp.watchdog_ticks(6) * WATCHDOG_TICK_S
+    arrivals = [start + 0.1 * period, start + 1.6 * period]    # a gap of 1.5 periods
+    time.sleep(max(0.0, arrivals[-1] + 0.2 * period - time.time()))
+    for stamp in arrivals:
+        queue(wire, fw.encode_quadlet_write(6, 1, 0, 0x000C0000, no_forward=True), 6,
+              stamp=stamp)
+    amp.poll()
+    (trip,) = board6_watchdog_trips(amp)
+    assert trip == pytest.approx(1.1 * period, abs=0.25 * period)
+
+
+def test_a_read_is_answered_from_the_state_at_its_arrival(wall_box):
+    amp, wire, start = wall_box
+    time.sleep(0.05)
+    queue(wire, rt_read(6, 1), 6, stamp=start + 0.01)
+    amp.poll()
+    assert amp.time == pytest.approx(0.01, abs=0.005)
+
+
+def test_a_stamp_ahead_of_the_clock_is_not_integrated_into_the_future(wall_box):
+    amp, wire, start = wall_box
+    queue(wire, rt_read(6, 1), 6, stamp=start + 10.0)       # a clock step, not an arrival
+    amp.poll()
+    assert amp.time < 1.0
+
+
+def test_the_real_time_loop_takes_what_queued_before_each_tick():
+    import threading
+
+    from fgds_fmu.hil.loop import serve_amplifier
+
+    calls: list[str] = []
+    stop = threading.Event()
+
+    class Recorder:
+        protocol = "eth"
+
+        def start(self):
+            pass
+
+        def poll(self, timeout, min_step):
+            calls.append("poll" if timeout == 0.0 else "wait")
+            return 0
+
+        def tick(self, max_age):
+            calls.append("tick")
+            if calls.count("tick") == 3:
+                stop.set()
+
+    serve_amplifier(Recorder(), 0.001, stop)       # type: ignore[arg-type]
+    ticks = [i for i, c in enumerate(calls) if c == "tick"]
+    assert len(ticks) == 3 and all(calls[i - 1] == "poll" for i in ticks)
