@@ -28,7 +28,9 @@
 # (libraries, default CONSOLE_BIN/../lib), IO_CONFIG, RUN_SECONDS, HOME_AFTER (s after the
 # console's start when home is asked, default 3), PERIOD (the console's IO and arm period
 # in s; default: the console's own, 1.5 kHz), CAPTURE (0: no capture, which costs the
-# emulator time per datagram; default 1), FGDS (default .venv/bin/fgds), MOVE_AFTER (s after
+# emulator time per datagram; default 1), CONSOLE_RT_PRIORITY (run the console under
+# SCHED_FIFO at this priority, 1-49, below the emulator's 50, as a dVRK host may run its
+# IO thread on a busy machine; default: normal scheduling), FGDS (default .venv/bin/fgds), MOVE_AFTER (s after
 # HOMED when the driver sends a move_jp; default: no move) and MOVE (its offsets of the
 # first joints, rad or m, comma-separated; default 0.2,0.1,0.02), MOVE_TOLERANCE (largest
 # distance of those joints to the goal at the end that passes, rad or m; default 0.01: far
@@ -65,10 +67,17 @@ if [ -n "${MOVE_AFTER:-}" ]; then
 fi
 period=${PERIOD:-}
 capture=${CAPTURE:-1}
+console_rt=${CONSOLE_RT_PRIORITY:-}
+case $console_rt in
+    '') ;;
+    *[!0-9]*) die "CONSOLE_RT_PRIORITY must be a whole number from 1 to 49" ;;
+    *) [ "$console_rt" -ge 1 ] && [ "$console_rt" -le 49 ] \
+           || die "CONSOLE_RT_PRIORITY must be a whole number from 1 to 49 (the emulator runs at 50)" ;;
+esac
 console=$bin_dir/sawIntuitiveResearchKitSystem
 
 [ "$(id -u)" = 0 ] || die "needs root (unshare -n)"
-for need in unshare ip timeout; do
+for need in unshare ip timeout ${console_rt:+chrt}; do
     command -v "$need" > /dev/null || die "$need is not installed"
 done
 [ -x "$fgds" ] || die "no fgds at $fgds (run tools/setup.sh or set FGDS)"
@@ -142,7 +151,7 @@ cat > "$out/inside.sh" <<'INSIDE'
 #!/usr/bin/env bash
 # Runs inside the private network namespace.
 set -uo pipefail
-fgds=$1 console=$2 lib_dir=$3 out=$4 io_config=$5 run_seconds=$6 home_after=$7 arm=$8 capture=$9
+fgds=$1 console=$2 lib_dir=$3 out=$4 io_config=$5 run_seconds=$6 home_after=$7 arm=$8 capture=$9 console_rt=${10}
 ip link set lo up
 ip link set lo multicast on
 ip route add 224.0.0.0/4 dev lo
@@ -162,7 +171,7 @@ start=$(date +%s.%N)
 (sleep "$run_seconds"; echo q) | \
     LD_LIBRARY_PATH="$lib_dir${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}" FGDS_DRIVER_HOME_AFTER="$home_after" \
     FGDS_DRIVER_ARM="$arm" \
-    timeout -k 5 $((run_seconds + 20)) "$console" -t -j "$out/system.json" -m "$out/manager.json" \
+    timeout -k 5 $((run_seconds + 20)) ${console_rt:+chrt -f "$console_rt"} "$console" -t -j "$out/system.json" -m "$out/manager.json" \
     > "$out/console.log" 2>&1
 echo "$?" > "$out/console.rc"
 echo "$start $(date +%s.%N)" > "$out/console.times"
@@ -173,10 +182,10 @@ trap - EXIT
 INSIDE
 chmod +x "$out/inside.sh"
 
-echo "dVRK console: $console"
+echo "dVRK console: $console${console_rt:+ (SCHED_FIFO $console_rt)}"
 echo "emulator: $fgds amp, IO configuration $io_config; run folder $out"
 timeout -k 10 $((run_seconds + 90)) unshare -n "$out/inside.sh" "$fgds" "$console" "$lib_dir" "$out" \
-    "$io_config" "$run_seconds" "$home_after" "$arm" "$capture" || echo "namespace run ended with status $?"
+    "$io_config" "$run_seconds" "$home_after" "$arm" "$capture" "$console_rt" || echo "namespace run ended with status $?"
 
 log=$out/console.log
 [ -f "$log" ] || { echo "the console did not run"; exit 1; }
