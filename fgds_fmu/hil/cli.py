@@ -347,10 +347,20 @@ def cmd_amp(args) -> int:
         print(json.dumps({"amplifier": counters, "trips": amplifier.trips}, indent=2))
     else:
         print("  amplifier: " + _counters_line(counters))
+        if amplifier.trips_by_board:
+            print("  " + _trips_line(amplifier.trips_by_board))
     if interrupted:
         # A stopped emulator is its normal end (it runs until stopped): say so, exit 0.
         print(f"fgds amp: stopped ({interrupted})", file=sys.stderr)
     return 0
+
+
+def _trips_line(trips: list[tuple[float, str, int, int]], shown: int = 8) -> str:
+    """The boards' watchdog and safety trips, (t s, kind, board, channel) each, in order."""
+    words = [f"{kind} board {board}{f' axis {ch}' if ch else ''} at {t:.3f} s"
+             for t, kind, board, ch in trips[:shown]]
+    more = f" and {len(trips) - shown} more" if len(trips) > shown else ""
+    return f"trips ({len(trips)}): " + ", ".join(words) + more
 
 
 def set_realtime_priority(priority: int) -> None:

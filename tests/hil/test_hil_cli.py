@@ -170,3 +170,14 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
     amplifier = json.loads(rest)["amplifier"]
     assert amp.returncode == 0 and amplifier["link"]["accepted"] > 0
     assert amplifier["samples_sent"] >= adapter["adapter"]["fresh"]
+
+
+def test_the_emulator_summary_names_each_trip():
+    from fgds_fmu.hil.cli import _trips_line
+
+    trips = [(0.03, "watchdog", 7, 0), (1.5, "safety", 6, 2)]
+    assert _trips_line(trips) == ("trips (2): watchdog board 7 at 0.030 s, "
+                                  "safety board 6 axis 2 at 1.500 s")
+    many = [(0.1 * i, "watchdog", 6, 0) for i in range(10)]
+    assert _trips_line(many, shown=2) == ("trips (10): watchdog board 6 at 0.000 s, "
+                                          "watchdog board 6 at 0.100 s and 8 more")
