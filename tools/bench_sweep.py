@@ -4,13 +4,21 @@ dask worker processes, side by side in one run, through the real ``fgds_fmu.swee
 (planning, batching, streaming, CSV appends included).
 
     python tools/bench_sweep.py [--samples 12] [--controllers fgds,ctm] [--duration 10]
-                                [--backend python|fmu|native] [--configs local,1,2] [--repeat 1] [--json]
+                                [--backend python|fmu|native] [--configs local,1,2] [--repeat 1]
+                                [--baseline DIR [--rounds 2]] [--json]
 
 Every configuration runs the same samples of the default box. Workers are warmed up
 (imports, pinocchio models, FMU loading) before the clock starts, so the figures are the
 steady state of a long sweep. The CPU time the runs got is printed beside the wall time:
 a CPU share well under 100 % means other processes took the cores, and a CPU time per
 run that grows with the workers means the cores slow each other down (shared host).
+
+``--baseline DIR`` measures the code of an earlier revision side by side: DIR is a source
+tree of it (``git worktree add /tmp/base REV``, or ``git archive REV | tar -x -C DIR``),
+with its fmus/. Each round then runs every configuration twice, each time in a fresh
+process (and fresh workers) importing ``fgds_fmu`` from this checkout or from DIR, in
+alternating order (this, baseline; then baseline, this), and prints each round's ratio of
+runs per hour and their range; the same bench code drives both, only the package differs.
 
 Targets: >= 10 000 ten-second runs per hour on the 2-core machine (python and fmu backends;
 issue 5), >= 100 000 on the native backend (issue "Speed"), >= 85 % scaling efficiency from
@@ -100,6 +108,77 @@ def bench(args) -> dict:
     return out
 
 
+#: The checkout this bench belongs to (its fgds_fmu is "this" code against --baseline).
+HERE = Path(__file__).resolve().parent.parent
+
+
+def child_run(args, tree: Path) -> dict:
+    """This bench's figures (``--json``) from a fresh process importing fgds_fmu from ``tree``
+    (its dask workers, started by that process, inherit the path)."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--samples", str(args.samples),
+           "--controllers", ",".join(args.controllers), "--duration", repr(args.duration), "--period",
+           repr(args.period), "--backend", args.backend, "--configs", ",".join(args.configs), "--repeat",
+           str(args.repeat)]
+    if args.batch_size:
+        cmd += ["--batch-size", str(args.batch_size)]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tree)] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    probe = subprocess.run([sys.executable, "-c", "import fgds_fmu; print(fgds_fmu.__file__)"], env=env,
+                           capture_output=True, text=True, cwd=tree)
+    if probe.returncode != 0 or not Path(probe.stdout.strip()).resolve().is_relative_to(tree.resolve()):
+        raise RuntimeError(f"fgds_fmu does not import from {tree}: {probe.stdout.strip() or probe.stderr.strip()}")
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tree)
+    if proc.returncode != 0:
+        raise RuntimeError(f"bench in {tree} failed: {proc.stderr.strip().splitlines()[-1:]}")
+    return json.loads(proc.stdout)
+
+
+def compare(args) -> int:
+    """``--baseline``: rounds of (this, baseline) and (baseline, this), each a fresh process."""
+    trees = {"this": HERE, "baseline": args.baseline.resolve()}
+    runs: dict[str, list[dict]] = {"this": [], "baseline": []}
+    for k in range(args.rounds):
+        for which in (("this", "baseline") if k % 2 == 0 else ("baseline", "this")):
+            runs[which].append(child_run(args, trees[which]))
+    if args.json:
+        print(json.dumps({"this": runs["this"], "baseline": runs["baseline"], "baseline_dir": str(trees["baseline"])},
+                         indent=2))
+        return 0
+    print(f"bench_sweep: {args.samples * len(args.controllers)} runs of {args.duration:g} s at "
+          f"{args.period * 1e3:g} ms ({','.join(args.controllers)}, {args.backend} backend) per configuration; "
+          f"{os.cpu_count()} cores, load average {args.load:.2f} at the start; this checkout ({HERE}) against "
+          f"--baseline {trees['baseline']}, {args.rounds} rounds, each in fresh processes")
+    print(f"{'configuration':<26}{'round':>6}{'this runs/h':>13}{'base runs/h':>13}{'ratio':>8}"
+          f"{'CPU s/run':>11}{'base CPU':>10}{'CPU share':>11}")
+    for config in args.configs:
+        ratios = []
+        for k, (new, old) in enumerate(zip(runs["this"], runs["baseline"])):
+            a, b = new["configs"][config], old["configs"][config]
+            ratios.append(a["runs_per_hour"] / b["runs_per_hour"])
+            print(f"{a['label']:<26}{k + 1:>6}{a['runs_per_hour']:>13.0f}{b['runs_per_hour']:>13.0f}"
+                  f"{ratios[-1]:>7.2f}x{a['cpu_s_per_run']:>11.3f}{b['cpu_s_per_run']:>10.3f}"
+                  f"{100 * a['cpu_share']:>6.0f}/{100 * b['cpu_share']:.0f}%")
+        print(f"{'':<26}{'range':>6}  ratio {min(ratios):.2f}x .. {max(ratios):.2f}x")
+    print("(ratio: runs per hour of this checkout over the baseline's, in the same round; "
+          "CPU share: this/baseline, of the wall time x workers)")
+    for which in ("this", "baseline"):
+        effs = [r["efficiency_1_to_2"] for r in runs[which] if "efficiency_1_to_2" in r]
+        best = max(r["best_runs_per_hour"] for r in runs[which])
+        line = f"{which:>8}: best {best:.0f} runs per hour"
+        if effs:
+            line += f"; scaling efficiency 1 -> 2 workers {100 * min(effs):.1f} .. {100 * max(effs):.1f} %"
+        print(line)
+    best = max(r["best_runs_per_hour"] for r in runs["this"])
+    target = TARGET_RUNS_PER_HOUR[args.backend]
+    effs = [r["efficiency_1_to_2"] for r in runs["this"] if "efficiency_1_to_2" in r]
+    print(f"target >= {target} runs per hour on the {args.backend} backend: {'met' if best >= target else 'MISSED'}"
+          + (f"; >= {100 * TARGET_EFFICIENCY:.0f} % scaling: {'met' if max(effs) >= TARGET_EFFICIENCY else 'MISSED'}"
+             if effs else ""))
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--samples", type=int, default=12, help="samples per configuration (default 12)")
@@ -110,6 +189,9 @@ def main(argv=None) -> int:
     p.add_argument("--batch-size", type=int, help="runs per dask task (default: the sweep's choice)")
     p.add_argument("--configs", default="local,1,2", help="comma-separated: local and/or worker counts")
     p.add_argument("--repeat", type=int, default=1, help="repetitions per configuration, best counts (default 1)")
+    p.add_argument("--baseline", type=Path, metavar="DIR",
+                   help="also run the sweep code of the source tree DIR (an earlier revision), side by side")
+    p.add_argument("--rounds", type=int, default=2, help="with --baseline: rounds of both (default 2)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = p.parse_args(argv)
     args.controllers = [c for c in args.controllers.split(",") if c]
@@ -119,7 +201,14 @@ def main(argv=None) -> int:
         p.error(f"--configs: expected 'local' or worker counts, got {bad}")
     if args.repeat < 1 or args.samples < 1:
         p.error("--repeat and --samples must be >= 1")
+    if args.baseline is not None:
+        if not (args.baseline / "fgds_fmu" / "__init__.py").is_file():
+            p.error(f"--baseline {args.baseline}: not a source tree of this project (no fgds_fmu/ there)")
+        if args.rounds < 1:
+            p.error("--rounds must be >= 1")
     args.load = os.getloadavg()[0]
+    if args.baseline is not None:
+        return compare(args)
 
     res = bench(args)
     if args.json:

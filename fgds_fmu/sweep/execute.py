@@ -1,6 +1,7 @@
 """Run a sweep: plan the runs not yet in the results file, execute them in batches, append
-each batch's rows as it finishes (default batches are about a second of work, a single
-run for 10 s runs, so an interrupted sweep loses about a second per worker).
+each batch's rows as it finishes (default batches are about a second of work: a single
+10 s run on the python backend, some twenty on the native one; so an interrupted sweep
+loses about a second per worker).
 
 Executors are generators of finished batches (lists of rows), so the sweep loop is the
 same for all of them:
@@ -33,18 +34,19 @@ from .results import open_for_append
 from .run import BACKENDS, RunSpec, failed_row, run_batch
 from .sampling import check_seed, draw
 
-#: Cost of one control step of the pure-Python loop (s), measured on the 2-core reference
-#: machine (~1.5 s per 10 s run at 1 ms); used only to size batches.
-SECONDS_PER_STEP = 150e-6
+#: Cost of one control step (s) by backend, measured on the 2-core reference machine
+#: (python: ~1.5 s per 10 s run at 1 ms; fmu: ~0.5 s; native: ~50 ms); used only to size
+#: batches.
+SECONDS_PER_STEP = {"python": 150e-6, "fmu": 50e-6, "native": 5e-6}
 #: A batch long enough that per-task overhead (a few ms) is < 1 % of it, short enough that
 #: progress stays live and an interruption loses little.
 TARGET_BATCH_SECONDS = 1.0
 
 
-def default_batch_size(n_runs: int, n_workers: int, steps_per_run: int) -> int:
-    """Runs per task: about :data:`TARGET_BATCH_SECONDS` of work, yet at least 4 tasks per
-    worker so that the last tasks do not leave workers idle."""
-    by_time = max(1, int(TARGET_BATCH_SECONDS / (SECONDS_PER_STEP * steps_per_run)))
+def default_batch_size(n_runs: int, n_workers: int, steps_per_run: int, backend: str = "python") -> int:
+    """Runs per task: about :data:`TARGET_BATCH_SECONDS` of work on ``backend``, yet at
+    least 4 tasks per worker so that the last tasks do not leave workers idle."""
+    by_time = max(1, int(TARGET_BATCH_SECONDS / (SECONDS_PER_STEP[backend] * steps_per_run)))
     by_balance = max(1, n_runs // (4 * max(1, n_workers)))
     return min(by_time, by_balance)
 
@@ -187,7 +189,7 @@ def _run_todo(todo, stats, writer, workers, scheduler, batch_size, duration, per
 
 def _run_batches(todo, stats, writer, workers, scheduler, batch_size, duration, period, progress, guard) -> None:
     with _executor(workers, scheduler) as (n_workers, run):
-        k = batch_size or default_batch_size(len(todo), n_workers or 1, round(duration / period))
+        k = batch_size or default_batch_size(len(todo), n_workers or 1, round(duration / period), todo[0].backend)
         stats.workers, stats.batch_size = n_workers, k
         batches = [todo[i:i + k] for i in range(0, len(todo), k)]
         with tqdm(total=len(todo), unit="run", disable=not progress, file=sys.stderr) as bar, \

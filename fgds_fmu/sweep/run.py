@@ -55,13 +55,19 @@ class RunSpec:
         return (self.sample["sample"], self.controller, self.backend, self.seed, self.box_hash)
 
 
-def _simulate(spec: RunSpec):
-    """The SimResult of a spec on its backend: plant, trajectory and start from the sample."""
+def _setup(spec: RunSpec):
+    """The plant settings, reference trajectory and initial state of a spec's sample."""
     s = spec.sample
     plant = {name: s[name] for name in PLANT_FACTORS}
     traj = sampled_trajectory(s["trajectory_amplitude_scale"], s["trajectory_frequency_scale"])
     q0 = traj.sample(0.0)[0] + s["initial_offset"] * OFFSET_TO_SI
-    qd0 = np.zeros(3)
+    return plant, traj, q0, np.zeros(3)
+
+
+def _simulate(spec: RunSpec):
+    """The SimResult of a spec on the python or fmu backend: plant, trajectory and start
+    from the sample."""
+    plant, traj, q0, qd0 = _setup(spec)
     if spec.backend == "python":
         ctl = make_controller(spec.controller, params=spec.params, period=spec.period)
         return simulate(ctl, PSMPlant(PlantParams(**plant)), traj, spec.duration, spec.period, q0=q0, qd0=qd0)
@@ -69,14 +75,35 @@ def _simulate(spec: RunSpec):
         # Imported here: it needs fmpy and the built FMUs, which the python backend does not.
         from ..cosim.closed_loop import law_fmu_parameters, simulate_fmu
 
-        trajectory = {"center": traj.center, "amplitude": traj.amplitude, "frequency": traj.frequency,
-                      "phase": traj.phase}
         native = spec.backend == "native"
-        return simulate_fmu(spec.controller, plant=plant, trajectory=trajectory, duration=spec.duration,
+        return simulate_fmu(spec.controller, plant=plant, trajectory=_trajectory_settings(traj), duration=spec.duration,
                             period=spec.period, q0=q0.tolist(), qd0=qd0.tolist(), native=native,
                             loop="c" if native else "python", cache_fmus=True,
                             controller_params=law_fmu_parameters(spec.params) if spec.params is not None else None)
     raise ValueError(f"unknown backend {spec.backend!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def _trajectory_settings(traj) -> dict:
+    return {"center": traj.center, "amplitude": traj.amplitude, "frequency": traj.frequency, "phase": traj.phase}
+
+
+def _metrics(spec: RunSpec) -> list[float]:
+    """The values of :data:`METRIC_FIELDS` of a spec's closed loop. The native backend
+    computes them from the C loop's table (:func:`.native.native_metrics`: the same values
+    as through ``simulate_fmu``'s SimResult, without building it)."""
+    if spec.backend == "native":
+        from ..cosim.closed_loop import law_fmu_parameters
+        from .native import native_metrics
+
+        plant, traj, q0, qd0 = _setup(spec)
+        return native_metrics(spec.controller, plant, _trajectory_settings(traj), q0.tolist(), qd0.tolist(),
+                              spec.duration, spec.period,
+                              law_fmu_parameters(spec.params) if spec.params is not None else None)
+    result = _simulate(spec)
+    tip, joint, effort = result.rms_tip_error(), result.rms_joint_error(), result.peak_effort()
+    names = result.data.dtype.names
+    margin = float(np.min(result.data["zeta"])) if "zeta" in names else math.nan
+    return [*map(float, tip), *map(float, joint), *map(float, effort), margin]
 
 
 def base_row(spec: RunSpec) -> dict:
@@ -104,15 +131,12 @@ def run_one(spec: RunSpec) -> dict:
     """Run one closed loop and return its row (see :data:`ROW_FIELDS`); never raises."""
     t0 = time.perf_counter()
     try:
-        result = _simulate(spec)
-        tip, joint, effort = result.rms_tip_error(), result.rms_joint_error(), result.peak_effort()
-        names = result.data.dtype.names
-        margin = float(np.min(result.data["zeta"])) if "zeta" in names else math.nan
+        metrics = _metrics(spec)
     except Exception as exc:  # noqa: BLE001 - a run's failure is data, whatever it is
         row = failed_row(spec, f"{type(exc).__name__}: {exc}")
     else:
         row = base_row(spec)
-        row.update(zip(METRIC_FIELDS, [*map(float, tip), *map(float, joint), *map(float, effort), margin]))
+        row.update(zip(METRIC_FIELDS, metrics))
     row["wall_s"] = time.perf_counter() - t0
     return row
 

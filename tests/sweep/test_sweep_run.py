@@ -74,3 +74,18 @@ def test_fmu_backend_gives_the_python_results():
         for a in "xyz":
             # The same loop, timing and models through the FMUs: equal to float round-off.
             assert fmu[f"rms_tip_{a}_m"] == pytest.approx(py[f"rms_tip_{a}_m"], rel=1e-6), (controller, a)
+
+
+@pytest.mark.parametrize("controller", ["fgds", "ctm"])
+def test_native_backend_metrics_are_those_of_simulate_fmus_result(controller):
+    """The native backend's row (sweep.native: the system reused, fewer outputs recorded,
+    metrics from the C loop's table) is bit for bit the row of simulate_fmu's SimResult."""
+    pytest.importorskip("fgds_fmu.cosim.closed_loop")
+    for index in (0, 2):  # the second run of a law reuses the system with other values
+        s = spec(controller, "native", index)
+        result = run_mod._simulate(s)
+        zeta = float(np.min(result.data["zeta"])) if "zeta" in result.data.dtype.names else math.nan
+        expected = [*result.rms_tip_error(), *result.rms_joint_error(), *result.peak_effort(), zeta]
+        got = run_mod._metrics(s)
+        assert got[:9] == [float(x) for x in expected[:9]]
+        assert got[9] == expected[9] if controller == "fgds" else math.isnan(got[9])
