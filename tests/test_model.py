@@ -1,4 +1,7 @@
-"""Kinematics (DH chain), the pinocchio rigid-body model and its fitted parameters."""
+"""Kinematics (DH chain), the pinocchio rigid-body model and its fitted parameters, and the
+generated closed form (fgds_fmu/model/closed_form.py) against pinocchio."""
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -7,7 +10,9 @@ from fgds_fmu.model import NOMINAL_INERTIA, TRUE_INERTIA, RigidBodyModel
 from fgds_fmu.model.kinematics import (
     LIMITS, joint_transforms, mdh_transform, tip_jacobian, tip_jacobian_fast, tip_position, tip_position_fast,
     tip_positions)
-from fgds_fmu.model.parameters import GRAVITY
+from fgds_fmu.model import closed_form
+from fgds_fmu.model.parameters import GRAVITY, Body, InertialParams
+from fgds_fmu.model.rigid_body import closed_form_parameters
 
 RNG = np.random.default_rng(10)
 
@@ -133,3 +138,98 @@ def test_nominal_model_differs_from_the_true_one():
     assert nom.mass_matrix(q)[2, 2] == pytest.approx(0.4167, rel=1e-3)  # Fontanelli M33
     assert nom.gravity(q)[2] == pytest.approx(-0.576, rel=0.01)  # Fontanelli net insertion load
     assert abs(true.mass_matrix(q)[0, 0] / nom.mass_matrix(q)[0, 0] - 1) > 0.1
+
+
+def _random_body(rng, body):
+    """``body`` with every inertial parameter perturbed (products of inertia included)."""
+    a = rng.normal(size=(3, 3)) * 0.01
+    inertia = np.diag(np.abs(np.diag(body.inertia)) + 1e-4) + a @ a.T
+    com = np.array(body.com) + rng.uniform(-0.05, 0.05, 3)
+    return Body(mass=body.mass * rng.uniform(0.5, 2.0), com=tuple(com.tolist()),
+                inertia=tuple(tuple(r) for r in inertia.tolist()))
+
+
+def _random_inertia(rng) -> InertialParams:
+    p = TRUE_INERTIA
+    return replace(p, **{n: _random_body(rng, getattr(p, n)) for n in ("yaw", "pitch", "carriage", "counterweight")},
+                   carriage_com=p.carriage_com + rng.uniform(-0.02, 0.02),
+                   counterweight_com=p.counterweight_com + rng.uniform(-0.02, 0.02))
+
+
+def _close(a, b, tol=1e-12):
+    """Equal to ``tol`` relative to the larger magnitude of the set (absolute below 1)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.max(np.abs(a - b))) <= tol * max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(b))))
+
+
+@pytest.mark.parametrize("which", ["true", "nominal", "random"])
+def test_closed_form_terms_equal_pinocchio(which):
+    """RigidBodyModel.terms and closed_form.potential (the generated Python closed form)
+    agree with pinocchio's CRBA, nonLinearEffects and potential energy to 1e-12 at random
+    states, inside and beyond the joint limits, for the true, the nominal and fully
+    populated random parameters, with the plant's uncertainty scaling (mass, counterweight —
+    0 included — and gravity)."""
+    rng = np.random.default_rng(34)
+    base = {"true": TRUE_INERTIA, "nominal": NOMINAL_INERTIA}.get(which)
+    scalings = [(1.0, 1.0, GRAVITY), (0.7, 1.0, GRAVITY), (1.3, 0.0, GRAVITY), (5.0, 5.0, GRAVITY),
+                (0.1, 2.0, 0.0), (float(rng.uniform(0.7, 1.3)), float(rng.uniform(0, 5)), float(rng.uniform(5, 12)))]
+    for ms, cs, g in scalings:
+        rb = RigidBodyModel((base or _random_inertia(rng)).scaled(ms, cs), g)
+        for _ in range(40):
+            q = rng.uniform(np.array(LIMITS.q_min) - 0.3, np.array(LIMITS.q_max) + 0.3)
+            qd = rng.normal(scale=[2.0, 2.0, 0.5])
+            h00, h01, h02, h11, h12, h22, n0, n1, n2 = rb.terms(q.tolist(), qd.tolist())
+            h = np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]])
+            assert _close(h, rb.mass_matrix(q)), (which, ms, cs, g, q, h - rb.mass_matrix(q))
+            assert _close([n0, n1, n2], rb.nonlinear_effects(q, qd)), (which, ms, cs, g, q, qd)
+            u = closed_form.potential(rb.closed_form, *q.tolist())
+            assert u == pytest.approx(rb.potential_energy(q), rel=1e-12, abs=1e-12)
+
+
+def test_closed_form_tells_a_wrong_parameter():
+    """The comparison above can fail: the pitch body's centre of mass moved by 1 mm changes
+    the closed form's terms by far more than its tolerance."""
+    p = TRUE_INERTIA
+    moved = replace(p, pitch=replace(p.pitch, com=(p.pitch.com[0] + 1e-3, *p.pitch.com[1:])))
+    q, qd = [0.3, -0.2, 0.1], [0.5, -0.4, 0.1]
+    assert not _close(RigidBodyModel(p).terms(q, qd), RigidBodyModel(moved).terms(q, qd), 1e-6)
+
+
+def test_closed_form_parameters_are_the_generated_order():
+    """closed_form_parameters puts every body's mass, centre of mass and inertia where the
+    generated module's PARAMETERS says, inertia products from the upper triangle."""
+    values = dict(zip(closed_form.PARAMETERS, closed_form_parameters(TRUE_INERTIA, 9.5)))
+    assert len(values) == len(closed_form.PARAMETERS)
+    c = TRUE_INERTIA.carriage
+    assert (values["m_carriage"], values["carriage_c2"], values["I_carriage_yz"]) == (c.mass, c.com[1], c.inertia[1][2])
+    assert (values["g"], values["counterweight_com"]) == (9.5, TRUE_INERTIA.counterweight_com)
+
+
+def test_closed_form_comparison_tells_every_coefficient_off_by_1e_9():
+    """Mutants of the generated module: each of its N_COEFFS polynomial coefficients moved by
+    1e-9 (in its own unit: kg·m², kg·m, N·m, J) is caught by the 1e-12 comparison with
+    pinocchio above at some of 20 random states — no coefficient goes unchecked."""
+    rng = np.random.default_rng(8)
+    rb = RigidBodyModel(_random_inertia(rng).scaled(1.1, 0.9), GRAVITY)
+    states = [(rng.uniform(LIMITS.q_min, LIMITS.q_max), rng.normal(scale=[2.0, 2.0, 0.5])) for _ in range(20)]
+    refs = [(rb.mass_matrix(q), rb.nonlinear_effects(q, qd), rb.potential_energy(q)) for q, qd in states]
+    good = list(rb.closed_form)
+    assert len(good) == closed_form.N_COEFFS
+
+    def caught() -> bool:
+        for (q, qd), (h_ref, n_ref, u_ref) in zip(states, refs):
+            h00, h01, h02, h11, h12, h22, n0, n1, n2 = rb.terms(q.tolist(), qd.tolist())
+            h = np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]])
+            u = closed_form.potential(rb.closed_form, *q.tolist())
+            if not (_close(h, h_ref) and _close([n0, n1, n2], n_ref) and u == pytest.approx(u_ref, rel=1e-12, abs=1e-12)):
+                return True
+        return False
+
+    assert not caught()
+    missed = []
+    for i in range(len(good)):
+        rb.closed_form = [*good[:i], good[i] + 1e-9, *good[i + 1:]]
+        if not caught():
+            missed.append(i)
+    rb.closed_form = good
+    assert missed == []

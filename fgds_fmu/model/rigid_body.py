@@ -21,6 +21,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from . import closed_form
 from .kinematics import DH_ROWS
 from .parameters import GRAVITY, Body, InertialParams
 
@@ -76,6 +77,13 @@ class RigidBodyModel:
         self._vf = np.zeros(4)
         self._af = np.zeros(4)
         self._zero4 = np.zeros(4)
+        #: the coefficients of the generated closed form (closed_form.py) for these parameters
+        self.closed_form = closed_form.coefficients(closed_form_parameters(params, gravity))
+
+    def terms(self, q, qd) -> tuple[float, ...]:
+        """(H00, H01, H02, H11, H12, H22, N0, N1, N2) on floats: the upper triangle of H(q)
+        and V(q, q̇) + G(q) by the generated closed form (pinocchio's values to rounding)."""
+        return closed_form.terms(self.closed_form, q[0], q[1], q[2], qd[0], qd[1], qd[2])
 
     # -- tree coordinates --------------------------------------------------------------
     def _lift(self, q, qd=None, qdd=None):
@@ -133,6 +141,21 @@ class RigidBodyModel:
         """Gravitational potential energy (J), zero for all bodies at the RCM height."""
         qf, _, _ = self._lift(q)
         return float(pin.computePotentialEnergy(self.model, self.data, qf))
+
+
+def closed_form_parameters(params: InertialParams, gravity: float) -> list[float]:
+    """The body parameters of :mod:`.closed_form` (its ``PARAMETERS`` order) of ``params``
+    (masses and inertias as given, i.e. already scaled)."""
+    values: dict[str, float] = {"carriage_com": params.carriage_com,
+                                "counterweight_com": params.counterweight_com, "g": gravity}
+    for name in ("yaw", "pitch", "carriage", "counterweight"):
+        body = getattr(params, name)
+        values[f"m_{name}"] = body.mass
+        for i in (1, 2, 3):
+            values[f"{name}_c{i}"] = body.com[i - 1]
+        for key, (r, c) in zip(("xx", "xy", "xz", "yy", "yz", "zz"), ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+            values[f"I_{name}_{key}"] = body.inertia[r][c]
+    return [float(values[n]) for n in closed_form.PARAMETERS]
 
 
 def solve_spd3(h00, h01, h02, h11, h12, h22, b0, b1, b2) -> tuple[float, float, float]:

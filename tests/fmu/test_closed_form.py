@@ -1,6 +1,8 @@
 """The generated closed-form dynamics of the native FMUs (fgds_fmu/fmu/native/psm/
 psm_closed_form.c, tools/gen_dynamics.py) against pinocchio and against the spatial-algebra
-CRBA + Newton-Euler C code it replaced (still built with -DPSM_RIGID_BODY_CRBA).
+CRBA + Newton-Euler C code it replaced (still built with -DPSM_RIGID_BODY_CRBA); the
+generator's staleness check of it and of the Python plant's fgds_fmu/model/closed_form.py
+(compared with pinocchio in tests/test_model.py).
 
 Both C variants are compiled here from the package's sources into small test libraries; the
 FMUs use the default (closed-form) one, which the FMU tests exercise through the plant.
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -143,7 +146,41 @@ def test_closed_form_detects_a_wrong_parameter(libs):
 
 
 def test_generated_sources_are_up_to_date():
-    """psm_closed_form.{h,c} are what tools/gen_dynamics.py writes from the derivation."""
+    """psm_closed_form.{h,c} and the Python plant's fgds_fmu/model/closed_form.py are what
+    tools/gen_dynamics.py writes from the derivation."""
     p = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_dynamics.py"), "--check"],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
+    assert "closed_form.py are up to date" in p.stdout
+
+
+def _gen(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(root / "tools" / "gen_dynamics.py"), *args],
+                          capture_output=True, text=True, timeout=300, cwd=root)
+
+
+def test_a_stale_or_missing_python_closed_form_is_told_and_regenerated(tmp_path):
+    """In a copy of the generator and the package: --check exits 1 naming a hand-edited or a
+    missing closed_form.py (the generator imports fgds_fmu.model, whose plant imports that
+    module, and must still run), and a run writes it back byte for byte as committed."""
+    for name in ("gen_dynamics.py", "psm_derivation.py"):
+        (tmp_path / "tools").mkdir(exist_ok=True)
+        shutil.copy2(ROOT / "tools" / name, tmp_path / "tools" / name)
+    shutil.copytree(ROOT / "fgds_fmu", tmp_path / "fgds_fmu", ignore=shutil.ignore_patterns("__pycache__", "_data"))
+    module = tmp_path / "fgds_fmu" / "model" / "closed_form.py"
+    committed = (ROOT / "fgds_fmu" / "model" / "closed_form.py").read_bytes()
+    edited = committed.replace(b"k_1*w1 + k_2\n", b"k_1*w1 + k_3\n")  # one coefficient of H00
+    assert edited != committed
+    module.write_bytes(edited)
+    p = _gen(tmp_path, "--check")
+    assert p.returncode == 1 and p.stderr.splitlines() == [
+        "fgds_fmu/model/closed_form.py is stale: run python tools/gen_dynamics.py"], p.stderr
+    module.unlink()
+    p = _gen(tmp_path, "--check")
+    assert p.returncode == 1 and "closed_form.py is stale" in p.stderr, p.stderr
+    p = _gen(tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert module.read_bytes() == committed
+    for name in ("psm_closed_form.h", "psm_closed_form.c"):
+        rel = Path("fgds_fmu/fmu/native/psm") / name
+        assert (tmp_path / rel).read_bytes() == (ROOT / rel).read_bytes()
