@@ -164,9 +164,9 @@ def _close(a, b, tol=1e-12):
 
 @pytest.mark.parametrize("which", ["true", "nominal", "random"])
 def test_closed_form_terms_equal_pinocchio(which):
-    """RigidBodyModel.terms and closed_form.potential (the generated Python closed form)
-    agree with pinocchio's CRBA, nonLinearEffects and potential energy to 1e-12 at random
-    states, inside and beyond the joint limits, for the true, the nominal and fully
+    """RigidBodyModel.terms and closed_form.potential (the generated Python closed form,
+    which PSMPlant evaluates) agree with pinocchio's CRBA, nonLinearEffects and potential
+    energy to 1e-12 at random states, inside and beyond the joint limits, for the true, the nominal and fully
     populated random parameters, with the plant's uncertainty scaling (mass, counterweight —
     0 included — and gravity)."""
     rng = np.random.default_rng(34)

@@ -16,18 +16,42 @@ def states(n=200):
                RNG.normal(size=3) * 2, RNG.uniform(0, 5))
 
 
-def test_scalar_hot_path_equals_the_vector_terms():
-    for dist in (0.0, 1.0):
-        plant = PSMPlant(PlantParams(disturbance_amplitude=dist))
-        rb = plant.rigid_body
-        for q, qd, tau, t in states():
-            ref = rb.forward_dynamics(q, qd, tau - plant.spring(q) - plant.friction(qd) - plant.stop(q, qd)
-                                      - plant.disturbance(t))
-            np.testing.assert_allclose(plant.acceleration(q, qd, tau, t), ref, rtol=1e-12, atol=1e-12)
-        q, qd, tau, t = next(states(1))
-        fe = np.array([0.5, -1.0, 2.0])
-        np.testing.assert_allclose(plant.acceleration(q, qd, tau, t, f_e=fe),
-                                   plant.acceleration(q, qd, tau - tip_jacobian(q).T @ fe, t), rtol=1e-12)
+@pytest.mark.parametrize("kw", [{}, {"disturbance_amplitude": 1.0},
+                                {"mass_scale": 1.3, "counterweight_scale": 0.0, "gravity": 9.0},
+                                {"mass_scale": 0.7, "counterweight_scale": 2.5, "friction_scale": 2.0}],
+                         ids=["default", "disturbance", "heavy", "light"])
+def test_scalar_hot_path_equals_the_vector_terms(kw):
+    """_acc (the generated closed form's H and V + G) is pinocchio's forward dynamics of the
+    vector terms (the implementation before it) to 1e-12, also for scaled plants."""
+    plant = PSMPlant(PlantParams(**kw))
+    rb = plant.rigid_body
+    for q, qd, tau, t in states():
+        ref = rb.forward_dynamics(q, qd, tau - plant.spring(q) - plant.friction(qd) - plant.stop(q, qd)
+                                  - plant.disturbance(t))
+        np.testing.assert_allclose(plant.acceleration(q, qd, tau, t), ref, rtol=1e-12, atol=1e-12)
+    q, qd, tau, t = next(states(1))
+    fe = np.array([0.5, -1.0, 2.0])
+    np.testing.assert_allclose(plant.acceleration(q, qd, tau, t, f_e=fe),
+                               plant.acceleration(q, qd, tau - tip_jacobian(q).T @ fe, t), rtol=1e-12)
+
+
+@pytest.mark.parametrize("kw", [{}, {"mass_scale": 1.3, "counterweight_scale": 0.0, "gravity": 9.0},
+                                {"mass_scale": 0.7, "counterweight_scale": 2.5, "spring_scale": 2.0},
+                                {"hard_stops": False}], ids=["default", "heavy", "light", "no-stops"])
+def test_energy_equals_pinocchio_plus_springs_and_stops(kw):
+    """energy() by the generated closed form is the pinocchio kinetic and potential energy
+    (the implementation before it) plus the springs and end-stop springs, to 1e-12, inside
+    and beyond the end stops, for scaled plants."""
+    plant = PSMPlant(PlantParams(**kw))
+    rb = plant.rigid_body
+    rng = np.random.default_rng(21)
+    for _ in range(200):
+        q = rng.uniform(plant._stop_lo - 0.05, plant._stop_hi + 0.05)
+        qd = rng.normal(size=3)
+        pen = np.minimum(q - plant._stop_lo, 0.0) + np.maximum(q - plant._stop_hi, 0.0)
+        ref = (rb.kinetic_energy(q, qd) + rb.potential_energy(q) + float(np.sum(0.5 * plant._k * q * q + plant._o * q))
+               + (float(np.sum(0.5 * plant._stop_k * pen * pen)) if plant.params.hard_stops else 0.0))
+        assert plant.energy(q, qd) == pytest.approx(ref, rel=1e-12, abs=1e-12)
 
 
 def test_energy_is_conserved_without_friction_and_effort():

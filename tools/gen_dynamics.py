@@ -16,15 +16,17 @@ inertial parameters only, so the C code is split in two:
 
 The Python module holds the same three functions (``coefficients``, ``terms`` and
 ``potential``) printed from the same expressions in the same operation order, on Python
-floats, for the Python plant (:class:`fgds_fmu.model.rigid_body.RigidBodyModel.terms`).
+floats, for :class:`fgds_fmu.model.plant.PSMPlant`'s hot path (instead of pinocchio's crba
+and nonLinearEffects, 2.3-3.3x dearer through its Python bindings: ``python
+tools/bench_dynamics.py --python``).
 
     python tools/gen_dynamics.py            # rewrite the three files
     python tools/gen_dynamics.py --check    # exit 1 if any is stale
 
 ``tests/fmu/test_closed_form.py`` runs the check and compares the generated code with
-pinocchio and with the spatial-algebra C code it replaces, at random states and parameters;
-``tests/test_model.py`` compares the Python module with pinocchio (1e-12) and perturbs each
-of its coefficients.
+pinocchio and with the spatial-algebra C code it replaces, at random states and parameters,
+and the Python module with the C closed form (bit for bit); ``tests/test_model.py`` compares
+the Python module with pinocchio (1e-12) and perturbs each of its coefficients.
 """
 from __future__ import annotations
 

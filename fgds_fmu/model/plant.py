@@ -25,9 +25,10 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-import pinocchio as pin
 
 from . import integrator
+from .closed_form import potential as closed_form_potential
+from .closed_form import terms as closed_form_terms
 from .kinematics import EFFORT_MAX, Q_MAX, Q_MIN, TOOL_OFFSET_DEFAULT, tip_jacobian_fast
 from .parameters import (
     GRAVITY,
@@ -145,6 +146,7 @@ class PSMPlant:
         self._dist_w = 2 * math.pi * np.array(d.frequency) * p.disturbance_frequency_scale
         self._dist_phi = np.array(d.phase)
         self._effort_max = np.array(p.effort_max)
+        self._closed_form = self.rigid_body.closed_form
         # Python-float copies for the scalar hot path (_acc).
         for name in ("fc", "fv", "vs", "k", "o", "stop_lo", "stop_hi", "stop_k", "stop_d",
                      "dist_a", "dist_w", "dist_phi", "effort_max"):
@@ -195,16 +197,14 @@ class PSMPlant:
     def _acc(self, q: list, qd: list, tau: list, t: float) -> list:
         """Scalar core of :meth:`acceleration` (the hot path of every simulation): the same
         terms as the vector methods above, on Python floats, which is ~4× faster than numpy
-        at n = 3. Equivalence is checked in the tests."""
+        at n = 3, with H and V + G from the generated closed form (:mod:`.closed_form`, the
+        C plant's expressions; 2.3–3.3× cheaper than pinocchio's crba and nonLinearEffects
+        through its bindings, ``tools/bench_dynamics.py --python``). Equivalence is checked
+        in the tests."""
         p = self.params
-        rb = self.rigid_body
-        qf, vf, _ = rb._lift(q, qd)
-        m = pin.crba(rb.model, rb.data, qf).tolist()  # upper triangle is valid
-        n = pin.nonLinearEffects(rb.model, rb.data, qf, vf).tolist()
-        # H = Sᵀ·M·S with S mapping q3 to (+q3, −q3) on the two sliders.
-        h00, h01, h11 = m[0][0], m[0][1], m[1][1]
-        h02, h12 = m[0][2] - m[0][3], m[1][2] - m[1][3]
-        h22 = m[2][2] - 2.0 * m[2][3] + m[3][3]
+        h00, h01, h02, h11, h12, h22, n0, n1, n2 = closed_form_terms(self._closed_form, q[0], q[1], q[2],
+                                                                     qd[0], qd[1], qd[2])
+        n = (n0, n1, n2)
         fc, fv, vs, k, o = self._fc_l, self._fv_l, self._vs_l, self._k_l, self._o_l
         rhs = [0.0, 0.0, 0.0]
         for i in range(3):
@@ -213,10 +213,7 @@ class PSMPlant:
             f = fc[i] * sgn + fv[i] * v
             if i == 2:
                 f += self._stribeck * math.exp(-(v / self._vst) ** 2) * sgn + self._cable_fv * v
-                nl = n[2] - n[3]
-            else:
-                nl = n[i]
-            r = tau[i] - nl - k[i] * q[i] - o[i] - f
+            r = tau[i] - n[i] - k[i] * q[i] - o[i] - f
             if p.hard_stops:
                 lo, hi = self._stop_lo_l[i], self._stop_hi_l[i]
                 pen = q[i] - lo if q[i] < lo else (q[i] - hi if q[i] > hi else 0.0)
@@ -262,10 +259,19 @@ class PSMPlant:
     # -- energy -------------------------------------------------------------------------
     def energy(self, q, qd) -> float:
         """Mechanical energy E_mech (J): kinetic + gravity + springs + end-stop springs."""
-        rb = self.rigid_body
-        e = rb.kinetic_energy(q, qd) + rb.potential_energy(q)
+        # Evaluated once per period by the simulation loop, hence unrolled. The rigid-body part
+        # is psm_rigid_body_energy's sum in its order (½·q̇_r·H_rc·q̇_c over rows, then columns,
+        # plus U), so it is the C plant's double (tests/fmu/test_closed_form.py).
+        q0, q1, q2 = q.tolist() if isinstance(q, np.ndarray) else map(float, q)
+        v0, v1, v2 = qd.tolist() if isinstance(qd, np.ndarray) else map(float, qd)
+        h00, h01, h02, h11, h12, h22, _, _, _ = closed_form_terms(self._closed_form, q0, q1, q2, v0, v1, v2)
+        a0, a1, a2 = 0.5 * v0, 0.5 * v1, 0.5 * v2
+        kinetic = (0.0 + a0 * h00 * v0 + a0 * h01 * v1 + a0 * h02 * v2
+                   + a1 * h01 * v0 + a1 * h11 * v1 + a1 * h12 * v2
+                   + a2 * h02 * v0 + a2 * h12 * v1 + a2 * h22 * v2)
+        e = kinetic + closed_form_potential(self._closed_form, q0, q1, q2)
         k, o = self._k_l, self._o_l
-        for i, qi in enumerate(map(float, q)):
+        for i, qi in enumerate((q0, q1, q2)):
             e += 0.5 * k[i] * qi * qi + o[i] * qi
             if self.params.hard_stops:
                 lo, hi = self._stop_lo_l[i], self._stop_hi_l[i]

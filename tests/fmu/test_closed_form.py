@@ -145,6 +145,37 @@ def test_closed_form_detects_a_wrong_parameter(libs):
     assert not (_close(ha, hb, 1e-6) and _close(na, nb, 1e-6))
 
 
+@pytest.mark.parametrize("params_name", ["true", "random"])
+def test_python_closed_form_is_the_c_closed_form(libs, params_name):
+    """The Python plant's closed form (fgds_fmu/model/closed_form.py, PSMPlant's H, V + G and
+    energy) is the C plant's bit for bit — the same expressions in the same order, and no FMA
+    contraction in ISO C99 mode — and the spatial-algebra CRBA + Newton-Euler C code's to
+    1e-12, at 100 random states per parameter set, with mass, counterweight and gravity
+    scaling (the coefficients of InertialParams.scaled equal the C setup's scaling)."""
+    from fgds_fmu.model.plant import PlantParams, PSMPlant
+
+    rng = np.random.default_rng(44)
+    for trial in range(3):
+        params = TRUE_INERTIA if params_name == "true" else _random_params(rng)
+        ms, cs, g = (1.0, 1.0, GRAVITY) if trial == 0 else (rng.uniform(0.7, 1.4), rng.uniform(0.0, 3.0),
+                                                           rng.uniform(5.0, 12.0))
+        # springs off and end stops off: energy() is then the rigid body's alone
+        plant = PSMPlant(PlantParams(inertia=params, mass_scale=ms, counterweight_scale=cs, gravity=g,
+                                     spring_scale=0.0, hard_stops=False))
+        cf = NativeRigidBody(libs["closed_form"], params, ms, cs, g)
+        crba = NativeRigidBody(libs["crba"], params, ms, cs, g)
+        for _ in range(100):
+            q, qd = _random_state(rng)
+            h00, h01, h02, h11, h12, h22, n0, n1, n2 = plant.rigid_body.terms(q.tolist(), qd.tolist())
+            h, n = np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]]), np.array([n0, n1, n2])
+            h_c, n_c = cf.terms(q, qd)
+            assert np.array_equal(h, h_c) and np.array_equal(n, n_c), (params_name, q, qd, h - h_c, n - n_c)
+            assert plant.energy(q, qd) == cf.energy(q, qd)
+            h_r, n_r = crba.terms(q, qd)
+            assert _close(h, h_r) and _close(n, n_r), (params_name, q, qd, h - h_r, n - n_r)
+            assert math.isclose(plant.energy(q, qd), crba.energy(q, qd), rel_tol=1e-12, abs_tol=1e-12)
+
+
 def test_generated_sources_are_up_to_date():
     """psm_closed_form.{h,c} and the Python plant's fgds_fmu/model/closed_form.py are what
     tools/gen_dynamics.py writes from the derivation."""
