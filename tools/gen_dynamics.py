@@ -17,8 +17,8 @@ inertial parameters only, so the C code is split in two:
 The Python module holds the same three functions (``coefficients``, ``terms`` and
 ``potential``) printed from the same expressions in the same operation order, on Python
 floats, for :class:`fgds_fmu.model.plant.PSMPlant`'s hot path (instead of pinocchio's crba
-and nonLinearEffects, 2.3-3.3x dearer through its Python bindings: ``python
-tools/bench_dynamics.py --python``).
+and nonLinearEffects through its Python bindings, which cost more: docs/design.md,
+``python tools/bench_dynamics.py --python``).
 
     python tools/gen_dynamics.py            # rewrite the three files
     python tools/gen_dynamics.py --check    # exit 1 if any is stale

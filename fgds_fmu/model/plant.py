@@ -198,9 +198,9 @@ class PSMPlant:
         """Scalar core of :meth:`acceleration` (the hot path of every simulation): the same
         terms as the vector methods above, on Python floats, which is ~4× faster than numpy
         at n = 3, with H and V + G from the generated closed form (:mod:`.closed_form`, the
-        C plant's expressions; 2.3–3.3× cheaper than pinocchio's crba and nonLinearEffects
-        through its bindings, ``tools/bench_dynamics.py --python``). Equivalence is checked
-        in the tests."""
+        C plant's expressions; cheaper than pinocchio's crba and nonLinearEffects through
+        its bindings: docs/design.md, ``tools/bench_dynamics.py --python``). Equivalence is
+        checked in the tests."""
         p = self.params
         h00, h01, h02, h11, h12, h22, n0, n1, n2 = closed_form_terms(self._closed_form, q[0], q[1], q[2],
                                                                      qd[0], qd[1], qd[2])
