@@ -1,6 +1,8 @@
 """The generated closed-form dynamics of the native FMUs (fgds_fmu/fmu/native/psm/
 psm_closed_form.c, tools/gen_dynamics.py) against pinocchio and against the spatial-algebra
-CRBA + Newton-Euler C code it replaced (still built with -DPSM_RIGID_BODY_CRBA).
+CRBA + Newton-Euler C code it replaced (still built with -DPSM_RIGID_BODY_CRBA); the
+generator's staleness check of it and of the Python plant's fgds_fmu/model/closed_form.py
+(compared with pinocchio in tests/test_model.py).
 
 Both C variants are compiled here from the package's sources into small test libraries; the
 FMUs use the default (closed-form) one, which the FMU tests exercise through the plant.
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -142,8 +145,73 @@ def test_closed_form_detects_a_wrong_parameter(libs):
     assert not (_close(ha, hb, 1e-6) and _close(na, nb, 1e-6))
 
 
+@pytest.mark.parametrize("params_name", ["true", "random"])
+def test_python_closed_form_is_the_c_closed_form(libs, params_name):
+    """The Python plant's closed form (fgds_fmu/model/closed_form.py, PSMPlant's H, V + G and
+    energy) is the C plant's bit for bit — the same expressions in the same order, and no FMA
+    contraction in ISO C99 mode — and the spatial-algebra CRBA + Newton-Euler C code's to
+    1e-12, at 100 random states per parameter set, with mass, counterweight and gravity
+    scaling (the coefficients of InertialParams.scaled equal the C setup's scaling)."""
+    from fgds_fmu.model.plant import PlantParams, PSMPlant
+
+    rng = np.random.default_rng(44)
+    for trial in range(3):
+        params = TRUE_INERTIA if params_name == "true" else _random_params(rng)
+        ms, cs, g = (1.0, 1.0, GRAVITY) if trial == 0 else (rng.uniform(0.7, 1.4), rng.uniform(0.0, 3.0),
+                                                           rng.uniform(5.0, 12.0))
+        # springs off and end stops off: energy() is then the rigid body's alone
+        plant = PSMPlant(PlantParams(inertia=params, mass_scale=ms, counterweight_scale=cs, gravity=g,
+                                     spring_scale=0.0, hard_stops=False))
+        cf = NativeRigidBody(libs["closed_form"], params, ms, cs, g)
+        crba = NativeRigidBody(libs["crba"], params, ms, cs, g)
+        for _ in range(100):
+            q, qd = _random_state(rng)
+            h00, h01, h02, h11, h12, h22, n0, n1, n2 = plant.rigid_body.terms(q.tolist(), qd.tolist())
+            h, n = np.array([[h00, h01, h02], [h01, h11, h12], [h02, h12, h22]]), np.array([n0, n1, n2])
+            h_c, n_c = cf.terms(q, qd)
+            assert np.array_equal(h, h_c) and np.array_equal(n, n_c), (params_name, q, qd, h - h_c, n - n_c)
+            assert plant.energy(q, qd) == cf.energy(q, qd)
+            h_r, n_r = crba.terms(q, qd)
+            assert _close(h, h_r) and _close(n, n_r), (params_name, q, qd, h - h_r, n - n_r)
+            assert math.isclose(plant.energy(q, qd), crba.energy(q, qd), rel_tol=1e-12, abs_tol=1e-12)
+
+
 def test_generated_sources_are_up_to_date():
-    """psm_closed_form.{h,c} are what tools/gen_dynamics.py writes from the derivation."""
+    """psm_closed_form.{h,c} and the Python plant's fgds_fmu/model/closed_form.py are what
+    tools/gen_dynamics.py writes from the derivation."""
     p = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_dynamics.py"), "--check"],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
+    assert "closed_form.py are up to date" in p.stdout
+
+
+def _gen(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(root / "tools" / "gen_dynamics.py"), *args],
+                          capture_output=True, text=True, timeout=300, cwd=root)
+
+
+def test_a_stale_or_missing_python_closed_form_is_told_and_regenerated(tmp_path):
+    """In a copy of the generator and the package: --check exits 1 naming a hand-edited or a
+    missing closed_form.py (the generator imports fgds_fmu.model, whose plant imports that
+    module, and must still run), and a run writes it back byte for byte as committed."""
+    for name in ("gen_dynamics.py", "psm_derivation.py"):
+        (tmp_path / "tools").mkdir(exist_ok=True)
+        shutil.copy2(ROOT / "tools" / name, tmp_path / "tools" / name)
+    shutil.copytree(ROOT / "fgds_fmu", tmp_path / "fgds_fmu", ignore=shutil.ignore_patterns("__pycache__", "_data"))
+    module = tmp_path / "fgds_fmu" / "model" / "closed_form.py"
+    committed = (ROOT / "fgds_fmu" / "model" / "closed_form.py").read_bytes()
+    edited = committed.replace(b"k_1*w1 + k_2\n", b"k_1*w1 + k_3\n")  # one coefficient of H00
+    assert edited != committed
+    module.write_bytes(edited)
+    p = _gen(tmp_path, "--check")
+    assert p.returncode == 1 and p.stderr.splitlines() == [
+        "fgds_fmu/model/closed_form.py is stale: run python tools/gen_dynamics.py"], p.stderr
+    module.unlink()
+    p = _gen(tmp_path, "--check")
+    assert p.returncode == 1 and "closed_form.py is stale" in p.stderr, p.stderr
+    p = _gen(tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert module.read_bytes() == committed
+    for name in ("psm_closed_form.h", "psm_closed_form.c"):
+        rel = Path("fgds_fmu/fmu/native/psm") / name
+        assert (tmp_path / rel).read_bytes() == (ROOT / rel).read_bytes()
