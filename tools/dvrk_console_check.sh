@@ -207,7 +207,7 @@ if [ -f "$out/amp.jsonl" ]; then
     "$python" "$here/tools/dvrk_console/capture_report.py" "$out/amp.jsonl" | \
         grep -E "^(capture|answer latency|UNANSWERED|LATE|UNDECODABLE|host I/O cycle)" | sed 's/^/  /' || true
 fi
-tail -1 "$out/amp.log" | sed 's/^ */  emulator: /'
+grep -E "^  (amplifier|trips)" "$out/amp.log" | sed "s/^ */  emulator: /" || true
 last=$(grep -E "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm " "$log" | tail -1 | sed -E 's/^fgds-driver \[([0-9.]+)\] ARM_STATE: [^ ]+ (.*)$/\2 (since \1 s)/')
 echo "last state: ${last:-none}"
 if ! grep -qE "^fgds-driver \[[0-9.]+\] ARM_STATE: $arm HOMED" "$log"; then
