@@ -22,6 +22,7 @@ from ..wire.eth_codec import (
     RealtimeRead,
 )
 from ..io_config import (
+    COUNTS_PER_ENCODER_CYCLE,
     ENCODER_PERIOD_MAX,
     SYSCLK_HZ,
     counts_per_s_to_encoder_period,
@@ -174,6 +175,9 @@ _HUB_BLOCK_QUADLETS = 33            # header quadlet + the 32 real-time quadlets
 #: generation (the other six extra bytes are not used by the host).
 _RT_RESPONSE = struct.Struct(">38IBB6x")
 _RT_QUADLETS = 32
+#: framed block read requests an EthHostLink keeps (64 labels per bus generation)
+_READ_REQUESTS_MAX = 256
+_new_tuple = tuple.__new__
 
 
 class QuadletAnswer(NamedTuple):
@@ -254,6 +258,14 @@ class EthHostLink:
             m.SAFETY_AMP_DISABLE[0], *m.LAST_SETPOINT)
         self._channel_slots = tuple((i, ch) for i, ch in enumerate(CHANNELS)
                                     if ch in self.channels)
+        st = r.STATUS
+        self._status_fields = (st.PWR_ENABLE, st.MV_GOOD, st.RELAY_ON, st.WATCHDOG_TIMEOUT)
+        #: open_cycle(): the block read request per (label, bus generation), framed once
+        self._read_requests: dict[tuple[int, int], bytes] = {}
+        #: _reading(): encoder_period_to_counts_per_s inline, whose range check cannot fail
+        #: when the PERIOD field is no wider than the period counter (the layout's is)
+        self._speed_numerator = (COUNTS_PER_ENCODER_CYCLE * SYSCLK_HZ
+                                 if r.ENC_PERIOD.PERIOD[1] <= ENCODER_PERIOD_MAX else None)
 
     @property
     def counters(self) -> LinkCounters:
@@ -277,8 +289,15 @@ class EthHostLink:
                 fw.BROADCAST_NODE, tl, HUB_QUERY_ADDRESS,
                 self._sequence << 16 | 1 << self.board_id, no_forward=True,
                 bus_generation=self.bus_generation))]
-        return [fw.encode_block_read(self.node, tl, 0, 4 * self.codec.layout.read_quadlets,
-                                     no_forward=True, bus_generation=self.bus_generation)]
+        key = (tl, self.bus_generation)
+        packet = self._read_requests.get(key)
+        if packet is None:
+            if len(self._read_requests) >= _READ_REQUESTS_MAX:
+                self._read_requests.clear()
+            packet = self._read_requests[key] = fw.encode_block_read(
+                self.node, tl, 0, 4 * self.codec.layout.read_quadlets, no_forward=True,
+                bus_generation=self.bus_generation)
+        return [packet]
 
     def accept(self, packet: bytes) -> bool:
         """Decode one response; True if it answers the outstanding request."""
@@ -398,7 +417,6 @@ class EthHostLink:
         return sample
 
     def _reading(self, d: RealtimeRead) -> Reading:
-        r = self._r
         self._clock += (d.timestamp + 1) / SYSCLK_HZ
         s = d.status
         (pos_s, pos_m, ovf_s, per_s, per_m, dir_s, pov_s, chg_s, run_s, run_m, run_ov,
@@ -406,21 +424,33 @@ class EthHostLink:
         enc_position, enc_period, run_counter, adc, motor_status = (
             d.enc_position, d.enc_period, d.run_counter, d.adc, d.motor_status)
         channels = {}
+        numerator = self._speed_numerator
         for i, ch in self._channel_slots:
             period, mstat, run, a, pos = (enc_period[i], motor_status[i], run_counter[i],
                                           adc[i], enc_position[i])
-            velocity = encoder_period_to_counts_per_s(
-                period >> per_s & per_m, bool(period >> dir_s & 1), bool(period >> pov_s & 1),
-                bool(period >> chg_s & 1))
-            channels[ch] = ChannelReading(
+            # encoder_period_to_counts_per_s, inline (once per channel and period)
+            if numerator is None:
+                velocity = encoder_period_to_counts_per_s(
+                    period >> per_s & per_m, bool(period >> dir_s & 1),
+                    bool(period >> pov_s & 1), bool(period >> chg_s & 1))
+            elif period >> pov_s & 1 or period >> chg_s & 1:
+                velocity = 0.0
+            else:
+                ticks = period >> per_s & per_m
+                velocity = numerator / (ticks if ticks > 1 else 1)
+                if not period >> dir_s & 1:
+                    velocity = -velocity
+            # ChannelReading(...) without its Python-level __new__: the same tuple
+            channels[ch] = _new_tuple(ChannelReading, (
                 pos >> pos_s & pos_m, bool(pos >> ovf_s & 1), velocity,
                 None if run >> run_ov & 1 else (run >> run_s & run_m) / SYSCLK_HZ,
                 a >> pot_s & 0xFFFF, a >> cur_s & 0xFFFF,
                 bool(mstat >> on_s & 1), bool(mstat >> req_s & 1), bool(mstat >> saf_s & 1),
-                False, mstat >> set_s & set_m)
-        st = r.STATUS
-        return Reading(self._clock, bool(_get(s, st.PWR_ENABLE)), bool(_get(s, st.MV_GOOD)),
-                       bool(_get(s, st.RELAY_ON)), bool(_get(s, st.WATCHDOG_TIMEOUT)), channels)
+                False, mstat >> set_s & set_m))
+        (pwr_s, pwr_m), (mv_s, mv_m), (relay_s, relay_m), (wdog_s, wdog_m) = self._status_fields
+        return _new_tuple(Reading, (self._clock, bool(s >> pwr_s & pwr_m),
+                                    bool(s >> mv_s & mv_m), bool(s >> relay_s & relay_m),
+                                    bool(s >> wdog_s & wdog_m), channels))
 
     def command_frames(self, board: BoardRequest | None,
                        axes: list[AxisRequest]) -> list[bytes]:

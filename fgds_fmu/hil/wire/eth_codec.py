@@ -370,6 +370,20 @@ class QlaEthCodec:
         self._write_dac_index = tuple(wi[("DAC_COMMAND", c)] for c in range(1, NUM_CHANNELS + 1))
         self._write_header_value = self._header.pack(BOARD_ID=self.board_id,
                                                      NUM_QUADLETS=lay.write_quadlets)
+        # pack_write_block's fast check: a word passes every check of the checked path
+        # (an int of the register's width, no reserved bit of a strict register, control
+        # mode 0 or 1) exactly when it is a plain int with none of these bits set; ORed
+        # over the DAC words, one test covers all four (a negative int sets them all).
+        mode = self._dac.fields["CONTROL_MODE"]
+        self._write_dac_bad = (-1 << self._dac.width
+                               | (self._dac.reserved_mask if self._dac.strict else 0)
+                               | (mode.mask & ~1) << mode.low)
+        self._write_control_bad = (-1 << self._board.width
+                                   | (self._board.reserved_mask if self._board.strict else 0))
+        self._write_natural_order = (self._write_header_index == 0
+                                     and self._write_dac_index == tuple(range(1, NUM_CHANNELS + 1))
+                                     and self._write_control_index == NUM_CHANNELS + 1
+                                     and lay.write_quadlets == NUM_CHANNELS + 2)
         # The header words that do not change from packet to packet, packed once (the
         # generic, checked Register.pack costs µs per call, several calls per packet).
         self._tl_shift = self._q0.fields["TL"].low
@@ -494,6 +508,18 @@ class QlaEthCodec:
         """The 6-quadlet real-time write block (header, 4 DAC quadlets, control)."""
         if len(dac) != NUM_CHANNELS:
             raise ValueError(f"dac needs {NUM_CHANNELS} quadlets, got {len(dac)}")
+        if self._write_natural_order:
+            # Once per control period: words that pass every check are packed at once;
+            # anything else takes the checked path, which raises what is wrong.
+            d0, d1, d2, d3 = dac
+            if (type(d0) is int and type(d1) is int and type(d2) is int and type(d3) is int
+                    and type(control) is int and not (d0 | d1 | d2 | d3) & self._write_dac_bad
+                    and not control & self._write_control_bad):
+                return self._write_struct.pack(self._write_header_value, d0, d1, d2, d3,
+                                               control)
+        return self._pack_write_block_checked(dac, control)
+
+    def _pack_write_block_checked(self, dac: Sequence[int], control: int) -> bytes:
         quadlets = [0] * self.layout.write_quadlets
         quadlets[self._write_header_index] = self._write_header_value
         for channel, (index, word) in enumerate(zip(self._write_dac_index, dac), start=1):
