@@ -37,12 +37,13 @@ import collections
 import enum
 import math
 import time
+from math import copysign, isfinite
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence, cast
 
 import numpy as np
 
-from .io_config import EncoderUnwrapper, PsmIoConfig, load_io_config
+from .io_config import ADC_DAC_MAX, EncoderUnwrapper, PsmIoConfig, load_io_config
 from .links.base import AxisRequest, BoardRequest, Reading, protocol_of
 from .timing import RoundTripMeter
 from .transport import Transport
@@ -159,13 +160,19 @@ class ControllerAdapter:
         n = len(self.io.actuators)
         self._unwrap = [EncoderUnwrapper() for _ in range(n)]
         self._zero_dac = [a.current_to_dac(0.0).value for a in self.io.actuators]
-        # Per joint, what each period calls (the conversions of psm_io.json, bound once):
-        # _measure's channel, unwrapper and conversions; _step_controller's effort -> DAC.
+        # Per joint, what each period computes: the conversions of psm_io.json as their
+        # coefficients, evaluated in _measure and _step_controller as the ActuatorIo
+        # methods evaluate them (the same operations in the same order, so the same
+        # floats); a value those methods would reject goes to the method, which raises.
         self._joint_io = tuple(
-            (j, a.channel, u.update, a.counts_to_position, a.counts_per_s_to_velocity,
-             a.pot_to_position, a.adc_to_current)
+            (j, a.channel, u.update, a.bits_to_position.offset, a.bits_to_position.scale,
+             a.pot_bits_to_voltage.scale, a.pot_bits_to_voltage.offset,
+             a.pot_voltage_to_position.scale, a.pot_voltage_to_position.offset,
+             a.bits_to_current.scale, a.bits_to_current.offset, a)
             for j, (a, u) in enumerate(zip(self.io.actuators, self._unwrap)))
-        self._effort_to_dac = tuple(a.effort_to_dac for a in self.io.actuators)
+        self._dac_io = tuple(
+            (a.effort_to_current_scale, a.maximum_current, a.current_to_bits.scale,
+             a.current_to_bits.offset, a.effort_to_dac) for a in self.io.actuators)
         self._channels = channels
         self._mask = self._joint_mask()
         self.q = np.zeros(n)
@@ -378,14 +385,20 @@ class ControllerAdapter:
         channels, q, qd, q_pot, current = (sample.channels, self.q, self.qd, self.q_pot,
                                            self.current)
         firmware = self._velocity == "firmware"
-        for j, channel, unwrap, to_position, to_velocity, pot_to_position, adc_to_current \
-                in self._joint_io:
+        for (j, channel, unwrap, position_offset, position_scale, pot_scale, pot_offset,
+             volt_scale, volt_offset, current_scale, current_offset, a) in self._joint_io:
             ch = channels[channel]
-            q[j] = to_position(unwrap(ch.encoder))
+            # counts_to_position, counts_per_s_to_velocity, pot_to_position, adc_to_current
+            q[j] = position_offset + unwrap(ch.encoder) * position_scale
             if firmware:
-                qd[j] = to_velocity(ch.velocity)
-            q_pot[j] = pot_to_position(ch.pot)
-            current[j] = adc_to_current(ch.current)
+                qd[j] = ch.velocity * position_scale
+            pot, adc = ch.pot, ch.current
+            q_pot[j] = ((pot * pot_scale + pot_offset) * volt_scale + volt_offset
+                        if type(pot) is int and 0 <= pot <= ADC_DAC_MAX
+                        else a.pot_to_position(pot))
+            current[j] = (adc * current_scale + current_offset
+                          if type(adc) is int and 0 <= adc <= ADC_DAC_MAX
+                          else a.adc_to_current(adc))
         if self._velocity == "software" and sample.clock is not None:
             # Difference over the amplifier's own sample times, so a late or lost sample
             # stretches dt instead of faking a speed change.
@@ -409,9 +422,9 @@ class ControllerAdapter:
         if sample is None:
             return
         error = np.abs(self.q - q_ref)
-        beyond = np.nonzero(error > self._tolerance)[0]
-        if beyond.size:
-            j = int(beyond[0])
+        beyond = error > self._tolerance
+        if beyond.any():
+            j = int(beyond.argmax())          # the first joint beyond its tolerance
             self.disable(f"tracking error: joint {j + 1} |q - q_ref| = {error[j]:.4g} "
                          f"> {self._tolerance[j]:g}")
             return
@@ -437,15 +450,30 @@ class ControllerAdapter:
         try:
             tau = np.asarray(self.controller.step(self.q, self.qd, q_ref, qd_ref, qdd_ref),
                              dtype=float)
-            dac = [to_dac(t) for to_dac, t in zip(self._effort_to_dac, tau.tolist())]
+            # effort_to_dac per joint: effort_to_current, then current_to_dac's limit and
+            # rounding; a non-finite effort or current goes to effort_to_dac, which raises.
+            dac, saturated = [], []
+            for (scale, limit, bits_scale, bits_offset, effort_to_dac), effort in zip(
+                    self._dac_io, tau.tolist()):
+                current = effort * scale
+                if isfinite(current):
+                    limited = abs(current) > limit
+                    if limited:
+                        current = copysign(limit, current)
+                    dac.append(round(current * bits_scale + bits_offset))
+                else:
+                    bits = effort_to_dac(effort)
+                    dac.append(bits.value)
+                    limited = bits.saturated
+                saturated.append(limited)
         except ValueError as exc:
             self.disable(f"controller error: {exc}")
             return
-        for j, bits in enumerate(dac):
-            if bits.saturated:
+        for j, limited in enumerate(saturated):
+            if limited:
                 self.counters.saturated[j + 1] += 1
         self._effort = tau
-        self._dac = [bits.value for bits in dac]
+        self._dac = dac
 
     def _requests(self, sample: Reading | None) -> tuple[BoardRequest | None, list]:
         board = None

@@ -269,7 +269,8 @@ class EncoderUnwrapper:
 
     def update(self, register: int) -> int:
         """Feed one 24-bit register value; returns the unwrapped counts."""
-        register = _word(register, ENCODER_MASK, "encoder position")
+        if type(register) is not int or not 0 <= register <= ENCODER_MASK:
+            register = _word(register, ENCODER_MASK, "encoder position")   # or raise
         if self._register is None:
             self._counts = register - ENCODER_MIDRANGE
         else:
