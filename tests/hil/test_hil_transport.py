@@ -212,3 +212,29 @@ def test_the_virtual_bus_hands_every_receiver_its_own_message(virtual_channel):
             t.close()
         for bus in (plain_a, plain_b):
             bus.shutdown()
+
+
+def test_udp_waits_before_reading_and_reads_once_with_no_time_left(udp_pair, monkeypatch):
+    import threading
+
+    from fgds_fmu.hil.transport import udp
+
+    host, fpga = udp_pair
+    # Queued before the wait: returned at once.
+    fpga.send(b"queued")
+    time.sleep(0.02)
+    start = time.monotonic()
+    assert host.recv(timeout=5.0) == b"queued"
+    assert time.monotonic() - start < 1.0
+    # Arriving during the wait.
+    later = threading.Timer(0.05, fpga.send, (b"later",))
+    later.start()
+    assert host.recv(timeout=5.0) == b"later"
+    later.join()
+    # A wait whose time is already up still takes what is queued, and then gives up.
+    fpga.send(b"last")
+    time.sleep(0.02)
+    monkeypatch.setattr(udp, "remaining", lambda deadline: 0.0)
+    assert host.recv(timeout=1.0) == b"last"
+    assert host.recv(timeout=1.0) is None
+    assert host.counters.received == 3

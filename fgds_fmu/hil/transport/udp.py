@@ -74,13 +74,21 @@ class UdpTransport(Transport[bytes]):
 
     def _recv_internal(self, timeout: float | None) -> tuple[bytes | None, bool]:
         deadline = deadline_after(timeout)
+        # With time to wait, wait before reading: an answer is rarely queued yet when it
+        # is asked for, and a read that finds nothing costs a system call and an
+        # exception. Without (timeout 0, or no time left) one non-blocking read.
+        wait = timeout != 0.0
         while True:
+            if wait:
+                left = remaining(deadline)
+                if left != 0.0 and not select.select([self._sock], [], [], left)[0]:
+                    return None, True
             try:
                 payload, source = self._sock.recvfrom(MAX_DATAGRAM)
             except BlockingIOError:
-                left = remaining(deadline)
-                if left == 0.0 or not select.select([self._sock], [], [], left)[0]:
+                if remaining(deadline) == 0.0:
                     return None, True
+                wait = True
                 continue
             return payload, source[:2] == self._peer
 
