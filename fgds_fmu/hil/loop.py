@@ -164,11 +164,13 @@ class _Recorder:
         return SimResult(data, units, meta)
 
 
-def _settle(poll: Callable[[float], object], sender, receiver) -> bool:
-    """Poll until the receiver's transport got as many frames as the sender's sent."""
-    tx, rx = base_transport(sender).counters, base_transport(receiver).counters
-    deadline = time.monotonic() + SETTLE_TIMEOUT_S
+def _settle(poll: Callable[[float], object], tx, rx) -> bool:
+    """Poll until the receiver's transport counters ``rx`` show as many frames as the
+    sender's ``tx`` sent (the counters of the transports under any wrappers)."""
     poll(0.0)
+    if rx.received + rx.dropped >= tx.sent:
+        return True
+    deadline = time.monotonic() + SETTLE_TIMEOUT_S
     while rx.received + rx.dropped < tx.sent:
         if time.monotonic() > deadline:
             return False
@@ -189,7 +191,9 @@ def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
     """
     n = _periods(duration, period)
     recorder = _Recorder(n)
-    amp_tx, host_tx = amplifier.transport, adapter.transport
+    # What each side's transport sent and received, under any wrappers
+    amp_counters = base_transport(amplifier.transport).counters
+    host_counters = base_transport(adapter.transport).counters
     settle_failures = 0
     clock.t = 0.0
     amplifier.start()
@@ -201,11 +205,11 @@ def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
         if hook is not None:
             hook(k, t)
         adapter.open_cycle()
-        settle_failures += not _settle(amplifier.poll, host_tx, amp_tx)
-        settle_failures += not _settle(adapter.poll, amp_tx, host_tx)
+        settle_failures += not _settle(amplifier.poll, host_counters, amp_counters)
+        settle_failures += not _settle(adapter.poll, amp_counters, host_counters)
         q, qd = amplifier.q, amplifier.qd
         cycle = adapter.control()
-        settle_failures += not _settle(amplifier.poll, host_tx, amp_tx)
+        settle_failures += not _settle(amplifier.poll, host_counters, amp_counters)
         clock.t = (k + 1) * period
         amplifier.tick()
         recorder.add(cycle, q, qd, amplifier.effort, amplifier.amp_on_mask(), adapter.reason)

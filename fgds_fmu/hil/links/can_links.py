@@ -42,6 +42,7 @@ from .base import (
 from ..wire.sequence import SeqClass, SequenceCounter, SequenceTracker
 
 _TICKS_MOD = 1 << 32
+_MODES = {mode.value: mode for mode in ControlMode}   # ControlMode(value) without the call
 _VELOCITY_MAX = (1 << 22) - 1     # signed 23-bit ENC_VELOCITY field
 
 
@@ -66,6 +67,11 @@ class CanAmpLink:
         self._counters = LinkCounters()
         self._seq = SequenceCounter()
         self._echo = 0
+        codec = self.codec
+        self._encode_enc = {ch: codec.encoder(EncoderFeedback, ch) for ch in self.channels}
+        self._encode_adc = {ch: codec.encoder(AdcFeedback, ch) for ch in self.channels}
+        self._encode_timestamp = codec.encoder(Timestamp)
+        self._encode_status = codec.encoder(Status)
 
     @property
     def counters(self) -> LinkCounters:
@@ -89,23 +95,24 @@ class CanAmpLink:
     def feedback(self, reading: Reading) -> list[CanFrame]:
         """The burst of one sample: ENC and ADC per channel, TIMESTAMP, STATUS last."""
         seq = self._seq.next()
-        encode = self.codec.encode
         frames = []
+        channels, encode_enc, encode_adc = reading.channels, self._encode_enc, self._encode_adc
         for ch in self.channels:
-            c = reading.channels[ch]
+            c = channels[ch]
             # Clamped only beyond 291 motor turns/s (the DBC's field range), never reached.
             velocity = max(-_VELOCITY_MAX, min(_VELOCITY_MAX, round(c.velocity)))
-            frames.append(encode(EncoderFeedback(ch, c.encoder, c.overflow, velocity, seq)))
+            frames.append(encode_enc[ch](EncoderFeedback(ch, c.encoder, c.overflow, velocity,
+                                                         seq)))
         for ch in self.channels:
-            c = reading.channels[ch]
-            frames.append(encode(AdcFeedback(ch, c.pot, c.current, False, c.safety_amp_disable,
-                                             False, c.current_limited, False, ControlMode.CURRENT,
-                                             c.enable_request, c.amp_status, seq)))
+            c = channels[ch]
+            frames.append(encode_adc[ch](AdcFeedback(
+                ch, c.pot, c.current, False, c.safety_amp_disable, False, c.current_limited,
+                False, ControlMode.CURRENT, c.enable_request, c.amp_status, seq)))
         assert reading.clock is not None  # the amplifier's own sample
         ticks = round(reading.clock * SYSCLK_HZ) % _TICKS_MOD
-        frames.append(encode(Timestamp(ticks, seq)))
+        frames.append(self._encode_timestamp(Timestamp(ticks, seq)))
         enabled = reading.amp_enabled_mask
-        frames.append(encode(Status(
+        frames.append(self._encode_status(Status(
             amp_enabled=enabled, safety_amp_disable=reading.safety_mask, amp_feedback=enabled,
             io_expander=False, safety_feedback=False, motor_supply_fault=False,
             relay_on=reading.relay, relay_feedback=reading.relay, power_enable=reading.power,
@@ -128,6 +135,8 @@ class CanHostLink:
         self._tx = {fid: SequenceCounter() for fid in _ids(board_id, from_host=True)}
         self._board_id = _spec_id(board_id, BoardControl)
         self._cmd_ids = {ch: _spec_id(board_id, ChannelCommand, ch) for ch in range(1, 5)}
+        self._encode_cmd = {ch: self.codec.encoder(ChannelCommand, ch) for ch in range(1, 5)}
+        self._encode_board = self.codec.encoder(BoardControl)
         self._counters = LinkCounters()
         self._latest: dict[int, Any] = {}  # frame ID → its newest message (type by ID)
         self._taken: int | None = None        # SEQ of the last sample handed out
@@ -201,16 +210,19 @@ class CanHostLink:
     def command_frames(self, board: BoardRequest | None,
                        axes: list[AxisRequest]) -> list[CanFrame]:
         """QLA_BOARD_CONTROL (if ``board``) then one QLA_COMMAND_CHn per axis request."""
-        encode = self.codec.encode
         frames = []
         if board is not None:
-            frames.append(encode(BoardControl(
+            frames.append(self._encode_board(BoardControl(
                 board.power is not None, bool(board.power), board.relay is not None,
                 bool(board.relay), board.watchdog_ticks is not None, board.watchdog_ticks or 0,
                 self._tx[self._board_id].next())))
+        encode_cmd = self._encode_cmd
         for axis in axes:
-            frames.append(encode(ChannelCommand(
+            mode = _MODES.get(axis.mode)
+            if mode is None:
+                mode = ControlMode(axis.mode)       # ValueError: not a mode
+            frames.append(encode_cmd[axis.channel](ChannelCommand(
                 axis.channel, 0 if axis.dac is None else axis.dac, axis.dac is not None,
-                axis.enable is not None, bool(axis.enable), ControlMode(axis.mode),
+                axis.enable is not None, bool(axis.enable), mode,
                 self._tx[self._cmd_ids[axis.channel]].next())))
         return frames

@@ -44,11 +44,28 @@ class Transport(abc.ABC, Generic[F]):
     @abc.abstractmethod
     def send(self, frame: F) -> None: ...
 
+    def send_many(self, frames: list[F]) -> None:
+        """:meth:`send` each of ``frames`` in order (a transport may do it in one go)."""
+        for frame in frames:
+            self.send(frame)
+
     def recv(self, timeout: float | None = None) -> F | None:
         """The next frame for this link, or None if none arrived within ``timeout`` s
         (None waits forever, 0 polls). Frames the medium carried that are not for this
         link are dropped and counted; the wait goes on for the time left."""
         self._check_open()
+        if timeout == 0:
+            # A poll: what the loop below does with a deadline of now, without the clock
+            # (one frame off the medium; a dropped one ends the poll, as the deadline has
+            # passed by then).
+            frame, ours = self._recv_internal(0.0)
+            if frame is None:
+                return None
+            if ours:
+                self.counters.received += 1
+                return frame
+            self.counters.dropped += 1
+            return None
         deadline = deadline_after(timeout)
         while True:
             frame, ours = self._recv_internal(remaining(deadline))

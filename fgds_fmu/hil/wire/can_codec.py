@@ -23,7 +23,7 @@ import enum
 import operator
 from typing import Any, Callable, Literal, NamedTuple, Union
 
-from .crc import CRC8_INIT, CRC8_XOROUT, crc8_update
+from .crc import CRC8_INIT, CRC8_XOROUT, crc8_update, crc8_update7
 
 DLC = 8
 MAX_STANDARD_ID = 0x7FF
@@ -331,20 +331,20 @@ def _mode(value: int, arbitration_id: int) -> ControlMode:
 
 
 def _unpack_board_control(v: int, channel: int, seq: int, fid: int) -> BoardControl:
-    return BoardControl(bool(v & 1), bool(v >> 1 & 1), bool(v >> 2 & 1), bool(v >> 3 & 1),
-                        bool(v >> 4 & 1), v >> 8 & 0xFFFF, seq)
+    return BoardControl(v & 1 == 1, v >> 1 & 1 == 1, v >> 2 & 1 == 1, v >> 3 & 1 == 1,
+                        v >> 4 & 1 == 1, v >> 8 & 0xFFFF, seq)
 
 
 def _unpack_command(v: int, channel: int, seq: int, fid: int) -> ChannelCommand:
-    return ChannelCommand(channel, v & 0xFFFF, bool(v >> 16 & 1), bool(v >> 17 & 1),
-                          bool(v >> 18 & 1), _mode(v >> 20 & 0xF, fid), seq)
+    return ChannelCommand(channel, v & 0xFFFF, v >> 16 & 1 == 1, v >> 17 & 1 == 1,
+                          v >> 18 & 1 == 1, _mode(v >> 20 & 0xF, fid), seq)
 
 
 def _unpack_status(v: int, channel: int, seq: int, fid: int) -> Status:
-    return Status(v & 0xF, v >> 4 & 0xF, v >> 8 & 0xF, bool(v >> 12 & 1), bool(v >> 14 & 1),
-                  bool(v >> 15 & 1), bool(v >> 16 & 1), bool(v >> 17 & 1), bool(v >> 18 & 1),
-                  bool(v >> 19 & 1), bool(v >> 20 & 1), bool(v >> 21 & 1), bool(v >> 22 & 1),
-                  bool(v >> 23 & 1), v >> 32 & 0xFF, seq)
+    return Status(v & 0xF, v >> 4 & 0xF, v >> 8 & 0xF, v >> 12 & 1 == 1, v >> 14 & 1 == 1,
+                  v >> 15 & 1 == 1, v >> 16 & 1 == 1, v >> 17 & 1 == 1, v >> 18 & 1 == 1,
+                  v >> 19 & 1 == 1, v >> 20 & 1 == 1, v >> 21 & 1 == 1, v >> 22 & 1 == 1,
+                  v >> 23 & 1 == 1, v >> 32 & 0xFF, seq)
 
 
 def _unpack_timestamp(v: int, channel: int, seq: int, fid: int) -> Timestamp:
@@ -355,14 +355,14 @@ def _unpack_encoder(v: int, channel: int, seq: int, fid: int) -> EncoderFeedback
     velocity = v >> 25 & 0x7FFFFF
     if velocity & 0x400000:
         velocity -= 0x800000
-    return EncoderFeedback(channel, v & 0xFFFFFF, bool(v >> 24 & 1), velocity, seq)
+    return EncoderFeedback(channel, v & 0xFFFFFF, v >> 24 & 1 == 1, velocity, seq)
 
 
 def _unpack_adc(v: int, channel: int, seq: int, fid: int) -> AdcFeedback:
-    return AdcFeedback(channel, v & 0xFFFF, v >> 16 & 0xFFFF, bool(v >> 32 & 1),
-                       bool(v >> 33 & 1), bool(v >> 34 & 1), bool(v >> 35 & 1),
-                       bool(v >> 36 & 1), _mode(v >> 40 & 0xF, fid), bool(v >> 44 & 1),
-                       bool(v >> 45 & 1), seq)
+    return AdcFeedback(channel, v & 0xFFFF, v >> 16 & 0xFFFF, v >> 32 & 1 == 1,
+                       v >> 33 & 1 == 1, v >> 34 & 1 == 1, v >> 35 & 1 == 1,
+                       v >> 36 & 1 == 1, _mode(v >> 40 & 0xF, fid), v >> 44 & 1 == 1,
+                       v >> 45 & 1 == 1, seq)
 
 
 _CODERS: dict[type, tuple[Callable[[Any], int], Callable[[int, int, int, int], Message]]] = {
@@ -407,6 +407,8 @@ def _type_error(message: Message) -> TypeError:
 
 
 Role = Literal["host", "amplifier", "monitor"]
+#: each byte value as a 1-byte bytes object (the CRC byte appended to a payload)
+_BYTE = tuple(bytes((i,)) for i in range(256))
 
 
 class _Compiled(NamedTuple):
@@ -441,6 +443,12 @@ class QlaCanCodec:
             compiled = self._compile(spec)
             self._by_type[spec.msg_type] = compiled
             self._by_message[(spec.cls, spec.channel)] = compiled
+        #: the IDs that pass decode's ID checks (11-bit, known type, this board, a
+        #: direction this role receives), each with its message: one lookup for the four
+        self._receivable: dict[int, _Compiled] = {
+            c.arbitration_id: c for c in self._by_type.values()
+            if not ((role == "host" and c.spec.from_host)
+                    or (role == "amplifier" and not c.spec.from_host))}
 
     def _compile(self, spec: MessageSpec) -> _Compiled:
         arbitration_id = frame_id(spec.msg_type, self.board_id)
@@ -473,8 +481,35 @@ class QlaCanCodec:
         except TypeError:
             raise _type_error(message) from None
         payload = (bits | compiled.consts | seq << _SEQ_SHIFT).to_bytes(7, "little")
-        crc = crc8_update(compiled.crc_state, payload) ^ CRC8_XOROUT
-        return CanFrame(compiled.arbitration_id, payload + bytes((crc,)))
+        crc = crc8_update7(compiled.crc_state, payload) ^ CRC8_XOROUT
+        return CanFrame(compiled.arbitration_id, payload + _BYTE[crc])
+
+    def encoder(self, cls: type, channel: int = 0) -> Callable[[Any], CanFrame]:
+        """:meth:`encode` for messages of one kind (``cls``, and ``channel`` for the
+        per-channel ones), without looking the kind up per message; same frames, same
+        errors (a message of another kind goes through :meth:`encode`)."""
+        compiled = self._by_message.get((cls, channel))
+        if compiled is None:
+            raise ValueError(f"cannot encode {cls.__name__} with channel {channel!r}")
+        pack, consts, crc_state = compiled.pack, compiled.consts, compiled.crc_state
+        arbitration_id, generic = compiled.arbitration_id, self.encode
+        channeled = cls in (ChannelCommand, EncoderFeedback, AdcFeedback)
+
+        def encode(message: Message) -> CanFrame:
+            if type(message) is not cls or (channeled and message[0] != channel):
+                return generic(message)
+            try:
+                bits = pack(message)
+                seq = message[-1]
+                if seq >> 8:
+                    raise _field_error(message)
+            except TypeError:
+                raise _type_error(message) from None
+            payload = (bits | consts | seq << _SEQ_SHIFT).to_bytes(7, "little")
+            return CanFrame(arbitration_id, payload + _BYTE[crc8_update7(crc_state, payload)
+                                                            ^ CRC8_XOROUT])
+
+        return encode
 
     # Keyword shortcuts for encode(); every optional field defaults to its inactive value.
     def encode_board_control(self, *, seq: int, power_enable_mask: bool = False,
@@ -529,8 +564,30 @@ class QlaCanCodec:
         """Validate and decode one received frame.
 
         Checks, in this order: 11-bit ID, known message type, board, direction for this
-        role, DLC, CRC, reserved bits and field values.
+        role, DLC, CRC, reserved bits and field values. An int ID this role receives and 8
+        bytes of ``bytes`` pass the first five at once (one lookup); anything else goes
+        through them one by one (:meth:`_checked`), which raises the first that fails.
         """
+        compiled = self._receivable.get(arbitration_id) if type(arbitration_id) is int \
+            else None
+        if compiled is None or type(data) is not bytes or len(data) != DLC:
+            compiled = self._checked(arbitration_id, data)
+        if crc8_update7(compiled.crc_state, data) ^ CRC8_XOROUT != data[7]:
+            raise FrameError("bad_crc", arbitration_id, f"{compiled.spec.name} CRC-8 mismatch")
+        value = int.from_bytes(data[:7], "little")
+        if value & compiled.reserved_mask:
+            raise FrameError("bad_field", arbitration_id,
+                             f"{compiled.spec.name} reserved bits set: "
+                             f"{value & compiled.reserved_mask:#x}")
+        if value & compiled.const_mask != compiled.consts:
+            raise FrameError("bad_field", arbitration_id,
+                             f"{compiled.spec.name} board ID / channel count fields disagree "
+                             f"with the ID")
+        return compiled.unpack(value, compiled.spec.channel, data[6], arbitration_id)
+
+    def _checked(self, arbitration_id: int, data: bytes | bytearray) -> _Compiled:
+        """decode's checks before the CRC, one by one: the message of ``arbitration_id``,
+        or the TypeError / FrameError of the first check that fails."""
         if isinstance(arbitration_id, bool) or not isinstance(arbitration_id, int):
             raise TypeError(f"arbitration_id must be an int, not {type(arbitration_id).__name__}")
         if not isinstance(data, (bytes, bytearray)):
@@ -550,14 +607,4 @@ class QlaCanCodec:
                              f"{spec.name} is not received by the {self.role}")
         if len(data) != DLC:
             raise FrameError("bad_dlc", arbitration_id, f"{len(data)} bytes, expected {DLC}")
-        head = data[:7]
-        if crc8_update(compiled.crc_state, head) ^ CRC8_XOROUT != data[7]:
-            raise FrameError("bad_crc", arbitration_id, f"{spec.name} CRC-8 mismatch")
-        value = int.from_bytes(head, "little")
-        if value & compiled.reserved_mask:
-            raise FrameError("bad_field", arbitration_id,
-                             f"{spec.name} reserved bits set: {value & compiled.reserved_mask:#x}")
-        if value & compiled.const_mask != compiled.consts:
-            raise FrameError("bad_field", arbitration_id,
-                             f"{spec.name} board ID / channel count fields disagree with the ID")
-        return compiled.unpack(value, spec.channel, data[6], arbitration_id)
+        return compiled

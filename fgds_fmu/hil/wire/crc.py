@@ -45,6 +45,13 @@ def crc8_update(state: int, data: bytes | bytearray | memoryview) -> int:
     return state
 
 
+def crc8_update7(state: int, data: bytes | bytearray, table: bytes = _CRC8_TABLE) -> int:
+    """:func:`crc8_update` over the first 7 bytes of ``data`` (the covered bytes of a CAN
+    frame), unrolled: no loop, one expression (IndexError if ``data`` is shorter)."""
+    return table[table[table[table[table[table[table[
+        state ^ data[0]] ^ data[1]] ^ data[2]] ^ data[3]] ^ data[4]] ^ data[5]] ^ data[6]]
+
+
 def crc8_sae_j1850(data: bytes | bytearray | memoryview) -> int:
     """CRC-8/SAE-J1850 of ``data``."""
     return crc8_update(CRC8_INIT, data) ^ CRC8_XOROUT
