@@ -163,6 +163,17 @@ class _Channel:
     adc_off: int | None = None
     idle_key: tuple | None = None
     idle_reading: ChannelReading | None = None
+    #: the actuator's encoder and pot lines, as reading() uses them (_conversions)
+    conversions: tuple[float, float, float, float, float, float] | None = None
+
+
+def _conversions(act: ActuatorIo) -> tuple[float, float, float, float, float, float]:
+    """Offset and scale of the encoder line, the pot's position-to-voltage line and its
+    bits-to-voltage line: what ``bits_to_position.invert``, ``velocity_to_counts_per_s``
+    and ``position_to_pot`` compute with."""
+    return (act.bits_to_position.offset, act.bits_to_position.scale,
+            act.pot_voltage_to_position.offset, act.pot_voltage_to_position.scale,
+            act.pot_bits_to_voltage.offset, act.pot_bits_to_voltage.scale)
 
 
 @dataclass
@@ -329,7 +340,18 @@ class EmulatedAmplifier:
         return handled
 
     def _handle_batch(self, batch: list, min_step: float) -> None:
-        if len(batch) > 1 and all(getattr(f, "stamp", None) is not None for f in batch):
+        if len(batch) == 1:
+            # One frame: no order to restore, no later read to supersede its own.
+            frame = batch[0]
+            requests = self._link.accept(frame)
+            if requests:
+                self.transport.reply_to(frame)
+                self._apply(requests, min_step)
+            stamp = getattr(frame, "stamp", None)
+            if stamp is not None:
+                self._count_lags(time.time(), [stamp])
+            return
+        if all(getattr(f, "stamp", None) is not None for f in batch):
             batch.sort(key=lambda f: f.stamp)
         accepted = [(f, self._link.accept(f)) for f in batch]
         read_key = getattr(self._link, "read_key", None)
@@ -360,6 +382,12 @@ class EmulatedAmplifier:
     def _count_lags(self, now: float, stamps: list[float]) -> None:
         # The receive stamps are the kernel's CLOCK_REALTIME (SO_TIMESTAMPNS): time.time().
         c = self.counters
+        if len(stamps) == 1:
+            lag = now - stamps[0]
+            c.answer_lag_max_s = max(c.answer_lag_max_s, lag)
+            c.answered_after_1ms += lag > 1e-3
+            c.answered_after_20ms += lag > HOST_TIMEOUT_S
+            return
         c.answer_lag_max_s = max(c.answer_lag_max_s, now - min(stamps))
         c.answered_after_1ms += sum(now - s > 1e-3 for s in stamps)
         c.answered_after_20ms += sum(now - s > HOST_TIMEOUT_S for s in stamps)
@@ -414,8 +442,10 @@ class EmulatedAmplifier:
     def amp_on_mask(self, board_id: int | None = None) -> int:
         """Amplifiers on now, bit 0 = channel 1 (primary board unless named)."""
         b = self._board(board_id)
+        if b.watchdog_timeout or not self._amps_released(b, self._time):
+            return 0                    # _amp_on is False for every channel
         return sum(1 << (ch - 1) for ch, c in b.channels.items()
-                   if self._amp_on(b, c, self._time))
+                   if c.enable_request and not c.safety_disable)
 
     def watchdog_ticks(self, board_id: int | None = None) -> int:
         return self._board(board_id).watchdog_ticks
@@ -467,9 +497,9 @@ class EmulatedAmplifier:
         if not requests:
             return
         now = self._clock()
-        expiry = self._watchdog_expiry()
         # Always integrate across a watchdog expiry: a late write must not save the board.
-        if now - self._time >= min_step or (expiry is not None and expiry[0] <= now + _EPS):
+        if now - self._time >= min_step or ((expiry := self._watchdog_expiry()) is not None
+                                            and expiry[0] <= now + _EPS):
             self._integrate_to(now)
         written: set[int] = set()
         for request in requests:
@@ -605,8 +635,10 @@ class EmulatedAmplifier:
         margin = io.current_safety_rail_margin_bits
         error = io.current_safety_max_error_bits
         for b in self._boards.values():
+            # _amp_on, its board part once per board (a trip changes channels only)
+            board_on = not b.watchdog_timeout and self._amps_released(b, t)
             for ch, c in b.channels.items():
-                if not self._amp_on(b, c, t):
+                if not (board_on and c.enable_request and not c.safety_disable):
                     c.error_since = None
                     continue
                 measured = self._measured_bits(c, True)
@@ -645,8 +677,9 @@ class EmulatedAmplifier:
     def _step_plant(self, t0: float, t1: float) -> None:
         effort = [0.0] * _JOINTS
         b = self._primary
+        board_on = not b.watchdog_timeout and self._amps_released(b, t0)
         for j, c in enumerate(self._joint_channels):
-            on = self._amp_on(b, c, t0)
+            on = board_on and c.enable_request and not c.safety_disable    # _amp_on
             if on:
                 assert c.actuator is not None  # a joint's channel has its actuator
                 effort[j] = c.actuator.current_to_effort(c.current)
@@ -656,7 +689,7 @@ class EmulatedAmplifier:
             else:
                 self._hold[j] = None
         plant = self._plant
-        if all(h is not None for h in self._hold):
+        if None not in self._hold:          # every joint held
             # Every joint held by its brake: the state cannot change, so skip the step (a
             # plant FMU would be re-initialised for the projection at every step) and put
             # the plant at this time when a brake releases.
@@ -669,7 +702,7 @@ class EmulatedAmplifier:
         if not all(map(math.isfinite, plant.q + plant.qd)):
             raise RuntimeError(f"the plant state became non-finite at t = {t1:.6g} s: "
                                f"q = {plant.q}, qd = {plant.qd}")
-        if any(h is not None for h in self._hold):
+        if self._hold.count(None) != _JOINTS:      # a joint held
             # The brake is a constraint: project the held joints back after the step.
             q, qd = list(plant.q), list(plant.qd)
             for j, h in enumerate(self._hold):
@@ -704,20 +737,28 @@ class EmulatedAmplifier:
                 channels[ch] = idle
                 continue
             q, qd = q_all[c.joint], qd_all[c.joint]
-            # The IO configuration's encoder line, kept unrounded for the edge timing.
-            exact = act.bits_to_position.invert(q) + c.encoder_offset
-            counts = round(exact)
-            velocity = act.velocity_to_counts_per_s(qd)
+            conv = c.conversions
+            if conv is None:
+                conv = c.conversions = _conversions(act)
+            enc_offset, enc_scale, pot_offset, pot_scale, volt_offset, volt_scale = conv
+            # The IO configuration's encoder line, kept unrounded for the edge timing
+            # (ActuatorIo.bits_to_position.invert, term for term).
+            exact = (q - enc_offset) / enc_scale + c.encoder_offset
+            counts = round(exact)            # ValueError / OverflowError if q is not finite
+            if not -math.inf < qd < math.inf:
+                act.velocity_to_counts_per_s(qd)     # raises its ValueError
+            velocity = qd / enc_scale        # ActuatorIo.velocity_to_counts_per_s
             # The last edge was the integer count just passed in the direction of motion.
             part = exact - math.floor(exact) if velocity > 0 else math.ceil(exact) - exact
             since = part / abs(velocity) if velocity else math.inf
+            # ActuatorIo.position_to_pot (q is finite here: round() above took it)
+            pot = round(((q - pot_offset) / pot_scale - volt_offset) / volt_scale)
+            pot = 0 if pot < 0 else ADC_DAC_MAX if pot > ADC_DAC_MAX else pot
             channels[ch] = ChannelReading(
-                encoder=(counts + ENCODER_MIDRANGE) & ENCODER_MASK,
-                overflow=not -ENCODER_MIDRANGE <= counts < ENCODER_MIDRANGE,
-                velocity=velocity, since_edge_s=since, pot=act.position_to_pot(q).value,
-                current=self._measured_bits(c, on), amp_status=on,
-                enable_request=c.enable_request, safety_amp_disable=c.safety_disable,
-                current_limited=c.current_limited, setpoint=c.setpoint)
+                (counts + ENCODER_MIDRANGE) & ENCODER_MASK,
+                not -ENCODER_MIDRANGE <= counts < ENCODER_MIDRANGE, velocity, since, pot,
+                self._measured_bits(c, on), on, c.enable_request, c.safety_disable,
+                c.current_limited, c.setpoint)
         return Reading(t, b.power, self._mv_good(b, t), b.relay, b.watchdog_timeout,
                        channels)
 
@@ -740,8 +781,8 @@ class EmulatedAmplifier:
     def _push(self) -> None:
         if not self._link.pushes_feedback:
             return
-        for frame in cast("CanAmpLink", self._link).feedback(self._reading()):  # the pushing link
-            self.transport.send(frame)
+        # the pushing link's burst, sent in one go
+        self.transport.send_many(cast("CanAmpLink", self._link).feedback(self._reading()))
         self.counters.samples_sent += 1
         if self._meter is not None:
             self._meter.opened(self._clock())

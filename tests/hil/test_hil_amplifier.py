@@ -305,3 +305,40 @@ def test_constructor_rejects_bad_options(virtual_channel):
         with pytest.raises(RuntimeError, match="start"):
             amp.poll()
         amp.close()
+
+
+def test_reading_is_the_io_configuration_chain_term_for_term(virtual_channel):
+    """reading() computes encoder, velocity and pot with the IO configuration's line
+    constants inlined: the same values as the ActuatorIo methods, and the same errors for
+    a non-finite state."""
+    import math
+    import random
+
+    from fgds_fmu.hil.io_config import ENCODER_MASK, ENCODER_MIDRANGE
+
+    t = CanTransport("virtual", virtual_channel)
+    try:
+        amp = EmulatedAmplifier(t, clock=SimClock())
+        rng = random.Random(3)
+        for _ in range(300):
+            q = [rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-0.5, 0.5)]
+            qd = [rng.choice([0.0, rng.uniform(-5, 5)]) for _ in range(3)]
+            amp._plant.q, amp._plant.qd = q, qd
+            reading = amp.reading()
+            for j, act in enumerate(amp.io.actuators):
+                c = reading.channels[act.channel]
+                exact = act.bits_to_position.invert(q[j])
+                counts = round(exact)
+                assert c.encoder == (counts + ENCODER_MIDRANGE) & ENCODER_MASK
+                assert c.velocity == act.velocity_to_counts_per_s(qd[j])
+                assert c.pot == act.position_to_pot(q[j]).value
+                v = c.velocity
+                part = exact - math.floor(exact) if v > 0 else math.ceil(exact) - exact
+                assert c.since_edge_s == (part / abs(v) if v else math.inf)
+        for bad_q, bad_qd, error in ((math.nan, 0.0, ValueError), (math.inf, 0.0, OverflowError),
+                                     (0.1, math.nan, ValueError), (0.1, math.inf, ValueError)):
+            amp._plant.q, amp._plant.qd = [bad_q, 0.0, 0.1], [bad_qd, 0.0, 0.0]
+            with pytest.raises(error):
+                amp.reading()
+    finally:
+        t.close()
