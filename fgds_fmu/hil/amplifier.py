@@ -307,7 +307,8 @@ class EmulatedAmplifier:
             b.last_write = self._time
         self._push()
 
-    def poll(self, timeout: float = 0.0, min_step: float = 0.0) -> int:
+    def poll(self, timeout: float = 0.0, min_step: float = 0.0,
+             limit: int | None = None) -> int:
         """Receive and apply every frame that arrives within ``timeout`` s; returns how many.
 
         A command changes the effort from the instant it arrives: the plant is first
@@ -322,20 +323,28 @@ class EmulatedAmplifier:
         read, which it then fails (the dVRK host library's sequential read-write after
         a 50 ms stall of the emulator: hundreds of reads in a row answered one cycle
         late). A real FPGA answers within microseconds and never builds such a queue.
+
+        ``limit``: the caller knows that at most this many frames are there (the lock-step
+        driver counts them); once that many are handled the poll ends without the reads
+        that would find the transport empty. The batches are the same.
         """
         self._check_started()
         recv = self.transport.recv
+        if limit is None:
+            limit = -1                  # never reached
+        elif limit <= 0:
+            return 0
         frame = recv(timeout)
         handled = 0
         while frame is not None:
             batch = [frame]
-            frame = recv(0.0)
+            frame = None if handled + 1 == limit else recv(0.0)
             while frame is not None and len(batch) < _BATCH_MAX:
                 batch.append(frame)
-                frame = recv(0.0)
+                frame = None if handled + len(batch) == limit else recv(0.0)
             handled += len(batch)
             self._handle_batch(batch, min_step)
-            if frame is None:           # what arrived while the batch was handled
+            if frame is None and handled != limit:   # what arrived while it was handled
                 frame = recv(0.0)
         return handled
 

@@ -194,6 +194,13 @@ def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
     # What each side's transport sent and received, under any wrappers
     amp_counters = base_transport(amplifier.transport).counters
     host_counters = base_transport(adapter.transport).counters
+    amp_poll: Callable[[float], object] = amplifier.poll
+    if base_transport(amplifier.transport) is amplifier.transport:
+        # No wrapper between the amplifier and its medium: what the adapter's transport
+        # sent and the amplifier's has not yet taken is all there is to read.
+        def amp_poll(timeout: float) -> object:
+            return amplifier.poll(timeout, 0.0, host_counters.sent - amp_counters.received
+                                  - amp_counters.dropped)
     settle_failures = 0
     clock.t = 0.0
     amplifier.start()
@@ -205,11 +212,11 @@ def run_lockstep(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, durat
         if hook is not None:
             hook(k, t)
         adapter.open_cycle()
-        settle_failures += not _settle(amplifier.poll, host_counters, amp_counters)
+        settle_failures += not _settle(amp_poll, host_counters, amp_counters)
         settle_failures += not _settle(adapter.poll, amp_counters, host_counters)
         q, qd = amplifier.q, amplifier.qd
         cycle = adapter.control()
-        settle_failures += not _settle(amplifier.poll, host_counters, amp_counters)
+        settle_failures += not _settle(amp_poll, host_counters, amp_counters)
         clock.t = (k + 1) * period
         amplifier.tick()
         recorder.add(cycle, q, qd, amplifier.effort, amplifier.amp_on_mask(), adapter.reason)

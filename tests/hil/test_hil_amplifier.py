@@ -342,3 +342,40 @@ def test_reading_is_the_io_configuration_chain_term_for_term(virtual_channel):
                 amp.reading()
     finally:
         t.close()
+
+
+def test_poll_with_a_limit_reads_no_further_and_handles_the_same(virtual_channel):
+    """poll(limit=n) ends after n frames without the reads that would find the bus empty;
+    limit 0 reads nothing; the frames are applied as by a poll without limit."""
+    host = CanTransport("virtual", virtual_channel)
+    link = CanTransport("virtual", virtual_channel)
+    try:
+        codec = QlaCanCodec(BOARD)
+        results = []
+        for limit in (None, 4):
+            clock = SimClock()
+            amp = EmulatedAmplifier(link, clock=clock)
+            amp.start()
+            while host.recv(0) is not None:        # the power-on burst
+                pass
+            calls = []
+            recv = link.recv
+            link.recv = lambda timeout=None, calls=calls, recv=recv: (  # type: ignore[method-assign]
+                calls.append(timeout) or recv(timeout))
+            try:
+                assert amp.poll(0.0, 0.0, 0) == 0 and calls == []
+                host.send(codec.encode_board_control(seq=1, power_enable_mask=True,
+                                                     power_enable=True))
+                for ch in (1, 2, 3):
+                    host.send(codec.encode_command(ch, 33000, seq=1, enable_mask=True,
+                                                   enable=True))
+                assert amp.poll(0.0, 0.0, limit) == 4
+            finally:
+                del link.recv
+            assert len(calls) == (4 if limit else 6)
+            results.append((amp.state, amp.counters_dict()))
+            amp.close()
+        assert results[0] == results[1]
+    finally:
+        host.close()
+        link.close()

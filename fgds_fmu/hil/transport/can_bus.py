@@ -104,6 +104,11 @@ class SharedPayloadVirtualBus(VirtualBus):
         if not all_sent:
             raise can.CanOperationError("Could not send message to one or more recipients")
 
+    def empty(self) -> bool:
+        """Nothing to receive now (a closed bus raises, as recv does)."""
+        self._check_if_open()
+        return self.queue.empty()
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         # VirtualBus._recv_internal, with two shortcuts: a poll of an empty queue answers
         # (None, False) without get's Empty exception (a frame another thread puts
@@ -188,6 +193,8 @@ class CanTransport(Transport[CanFrame]):
             self.counters.sent += len(checked)
 
     def _recv_internal(self, timeout: float | None) -> tuple[CanFrame | None, bool]:
+        if timeout == 0 and self._shared and self._bus.empty():   # type: ignore[attr-defined]
+            return None, True           # what BusABC.recv(0) returns from an empty queue
         msg = self._bus.recv(timeout)
         if msg is None:
             return None, True

@@ -119,6 +119,14 @@ class FpgaUdpTransport(Transport[bytes]):
             raise
         self._last_source: tuple[str, int] | None = None
         self._sock_list = list(self._socks)
+        # select.poll with every socket registered once (in board order, which poll()
+        # reports them in) where the platform has it: no fd sets built per call.
+        self._poller = None
+        if hasattr(select, "poll"):
+            self._poller = select.poll()
+            for sock in self._sock_list:
+                self._poller.register(sock, select.POLLIN)
+        self._by_fd = {sock.fileno(): sock for sock in self._sock_list}
         #: sockets select found readable, not yet read empty
         self._ready: list[socket.socket] = []
 
@@ -177,8 +185,14 @@ class FpgaUdpTransport(Transport[bytes]):
                         datagram.stamp = sec + 1e-9 * nsec
                 return datagram, True
             left = remaining(deadline)
-            # pop() takes from the end: keep the boards' socket order (select keeps it)
-            ready.extend(reversed(select.select(self._sock_list, [], [], left)[0]))
+            # pop() takes from the end: keep the boards' socket order (select and poll
+            # keep it)
+            if self._poller is not None:
+                by_fd = self._by_fd
+                events = self._poller.poll(None if left is None else 1e3 * left)
+                ready.extend(by_fd[fd] for fd, _ in reversed(events) if fd in by_fd)
+            else:
+                ready.extend(reversed(select.select(self._sock_list, [], [], left)[0]))
             if not ready:
                 return None, True
 
@@ -187,3 +201,4 @@ class FpgaUdpTransport(Transport[bytes]):
             sock.close()
         self._socks.clear()
         self._sock_list, self._ready = [], []
+        self._poller, self._by_fd = None, {}
