@@ -272,3 +272,31 @@ def test_kind_encoders_give_the_frames_and_errors_of_encode():
             assert outcome(encode, message) == outcome(codec.encode, message), (kind, message)
     with pytest.raises(ValueError):
         codec.encoder(Status, 1)
+
+
+class _Index:
+    """An integer that is not an int: SequenceTracker.classify takes its checked path."""
+
+    def __init__(self, value: int) -> None:
+        self.value = value
+
+    def __index__(self) -> int:
+        return self.value
+
+
+@pytest.mark.parametrize("bits", [2, 3, 8])
+def test_classify_in_order_shortcut_decides_as_the_checked_path(bits):
+    from fgds_fmu.hil.wire.sequence import SequenceTracker
+
+    rng = random.Random(bits)
+    mask = (1 << bits) - 1
+    fast, checked = SequenceTracker(bits), SequenceTracker(bits)
+    seq = 0
+    for _ in range(20000):
+        step = rng.choice([1, 1, 1, 1, 0, 2, 3, -1, -2, mask // 2, mask // 2 + 1, rng.randrange(mask + 1)])
+        seq = (seq + step) & mask
+        assert fast.classify(seq) == checked.classify(_Index(seq))
+        assert (fast.last, fast._previous, fast._run) == (checked.last, checked._previous,
+                                                          checked._run)
+    assert fast.counters == checked.counters
+    assert fast.counters.new > 1000 and fast.counters.duplicate and fast.counters.stale

@@ -11,6 +11,8 @@ from can.interfaces.virtual import VirtualBus, channels_lock
 from ..wire.can_codec import DLC, MAX_STANDARD_ID, CanFrame
 from .base import Transport
 
+_new_tuple = tuple.__new__
+
 
 class SharedPayloadVirtualBus(VirtualBus):
     """python-can's virtual bus, each receiver handed a shallow copy of the sent message.
@@ -200,7 +202,8 @@ class CanTransport(Transport[CanFrame]):
             return None, True
         ours = not (msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame
                     or msg.is_fd)
-        return CanFrame(msg.arbitration_id, bytes(msg.data)), ours
+        # CanFrame(arbitration_id, data) without its Python-level __new__
+        return _new_tuple(CanFrame, (msg.arbitration_id, bytes(msg.data))), ours
 
     def _close(self) -> None:
         if self._owns_bus:

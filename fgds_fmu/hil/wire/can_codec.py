@@ -409,6 +409,8 @@ def _type_error(message: Message) -> TypeError:
 Role = Literal["host", "amplifier", "monitor"]
 #: each byte value as a 1-byte bytes object (the CRC byte appended to a payload)
 _BYTE = tuple(bytes((i,)) for i in range(256))
+#: NamedTuple construction from a tuple of all fields, as the generated __new__ does it
+_new_tuple = tuple.__new__
 
 
 class _Compiled(NamedTuple):
@@ -506,8 +508,9 @@ class QlaCanCodec:
             except TypeError:
                 raise _type_error(message) from None
             payload = (bits | consts | seq << _SEQ_SHIFT).to_bytes(7, "little")
-            return CanFrame(arbitration_id, payload + _BYTE[crc8_update7(crc_state, payload)
-                                                            ^ CRC8_XOROUT])
+            # CanFrame(arbitration_id, data) without its Python-level __new__
+            return _new_tuple(CanFrame, (arbitration_id, payload + _BYTE[
+                crc8_update7(crc_state, payload) ^ CRC8_XOROUT]))
 
         return encode
 

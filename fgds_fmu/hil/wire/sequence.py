@@ -100,6 +100,13 @@ class SequenceTracker:
 
     def classify(self, seq: int) -> SeqClass:
         """Classify ``seq`` and update the counters; NEW frames become the reference."""
+        last = self._last
+        if last is not None and type(seq) is int and seq == (last + 1) & self._mask:
+            # The next number in order: what the checks below conclude, without them.
+            self._last = self._previous = seq
+            self._run = 0
+            self.counters.new += 1
+            return SeqClass.NEW
         seq = operator.index(seq)
         if not 0 <= seq <= self._mask:
             raise ValueError(f"sequence number must be 0..{self._mask}, got {seq}")
