@@ -24,12 +24,14 @@ from ..wire.can_codec import (
     ChannelCommand,
     ControlMode,
     EncoderFeedback,
+    FrameError,
     QlaCanCodec,
     Status,
     Timestamp,
     frame_id,
 )
 from ..io_config import SYSCLK_HZ
+from ..wire.eth_codec import PacketError
 from .base import (
     AxisRequest,
     BoardRequest,
@@ -42,6 +44,7 @@ from .base import (
 from ..wire.sequence import SeqClass, SequenceCounter, SequenceTracker
 
 _TICKS_MOD = 1 << 32
+_MODES = {mode.value: mode for mode in ControlMode}   # ControlMode(value) without the call
 _VELOCITY_MAX = (1 << 22) - 1     # signed 23-bit ENC_VELOCITY field
 
 
@@ -66,6 +69,11 @@ class CanAmpLink:
         self._counters = LinkCounters()
         self._seq = SequenceCounter()
         self._echo = 0
+        codec = self.codec
+        self._encode_enc = {ch: codec.encoder(EncoderFeedback, ch) for ch in self.channels}
+        self._encode_adc = {ch: codec.encoder(AdcFeedback, ch) for ch in self.channels}
+        self._encode_timestamp = codec.encoder(Timestamp)
+        self._encode_status = codec.encoder(Status)
 
     @property
     def counters(self) -> LinkCounters:
@@ -74,10 +82,16 @@ class CanAmpLink:
 
     def accept(self, frame: CanFrame) -> tuple[Request, ...] | None:
         """Requests of one received frame; None if it is invalid, a repeat or older."""
-        msg = self._counters.admit(self.codec.decode, frame[0], frame[1])
-        if msg is None or self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
+        counters = self._counters
+        counters.received += 1              # LinkCounters.admit, inline
+        try:
+            msg: Any = self.codec.decode(frame[0], frame[1])
+        except (FrameError, PacketError) as exc:
+            counters.rejected[exc.reason] += 1
             return None
-        self._counters.accepted += 1
+        if self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
+            return None
+        counters.accepted += 1
         self._echo = msg.seq
         if type(msg) is ChannelCommand:
             return (AxisRequest(msg.channel, msg.dac if msg.valid else None,
@@ -89,23 +103,24 @@ class CanAmpLink:
     def feedback(self, reading: Reading) -> list[CanFrame]:
         """The burst of one sample: ENC and ADC per channel, TIMESTAMP, STATUS last."""
         seq = self._seq.next()
-        encode = self.codec.encode
         frames = []
+        channels, encode_enc, encode_adc = reading.channels, self._encode_enc, self._encode_adc
         for ch in self.channels:
-            c = reading.channels[ch]
+            c = channels[ch]
             # Clamped only beyond 291 motor turns/s (the DBC's field range), never reached.
             velocity = max(-_VELOCITY_MAX, min(_VELOCITY_MAX, round(c.velocity)))
-            frames.append(encode(EncoderFeedback(ch, c.encoder, c.overflow, velocity, seq)))
+            frames.append(encode_enc[ch](EncoderFeedback(ch, c.encoder, c.overflow, velocity,
+                                                         seq)))
         for ch in self.channels:
-            c = reading.channels[ch]
-            frames.append(encode(AdcFeedback(ch, c.pot, c.current, False, c.safety_amp_disable,
-                                             False, c.current_limited, False, ControlMode.CURRENT,
-                                             c.enable_request, c.amp_status, seq)))
+            c = channels[ch]
+            frames.append(encode_adc[ch](AdcFeedback(
+                ch, c.pot, c.current, False, c.safety_amp_disable, False, c.current_limited,
+                False, ControlMode.CURRENT, c.enable_request, c.amp_status, seq)))
         assert reading.clock is not None  # the amplifier's own sample
         ticks = round(reading.clock * SYSCLK_HZ) % _TICKS_MOD
-        frames.append(encode(Timestamp(ticks, seq)))
+        frames.append(self._encode_timestamp(Timestamp(ticks, seq)))
         enabled = reading.amp_enabled_mask
-        frames.append(encode(Status(
+        frames.append(self._encode_status(Status(
             amp_enabled=enabled, safety_amp_disable=reading.safety_mask, amp_feedback=enabled,
             io_expander=False, safety_feedback=False, motor_supply_fault=False,
             relay_on=reading.relay, relay_feedback=reading.relay, power_enable=reading.power,
@@ -128,6 +143,8 @@ class CanHostLink:
         self._tx = {fid: SequenceCounter() for fid in _ids(board_id, from_host=True)}
         self._board_id = _spec_id(board_id, BoardControl)
         self._cmd_ids = {ch: _spec_id(board_id, ChannelCommand, ch) for ch in range(1, 5)}
+        self._encode_cmd = {ch: self.codec.encoder(ChannelCommand, ch) for ch in range(1, 5)}
+        self._encode_board = self.codec.encoder(BoardControl)
         self._counters = LinkCounters()
         self._latest: dict[int, Any] = {}  # frame ID → its newest message (type by ID)
         self._taken: int | None = None        # SEQ of the last sample handed out
@@ -149,10 +166,16 @@ class CanHostLink:
 
     def accept(self, frame: CanFrame) -> bool:
         """Store one received frame; True if it was valid and new."""
-        msg = self._counters.admit(self.codec.decode, frame[0], frame[1])
-        if msg is None or self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
+        counters = self._counters
+        counters.received += 1              # LinkCounters.admit, inline
+        try:
+            msg: Any = self.codec.decode(frame[0], frame[1])
+        except (FrameError, PacketError) as exc:
+            counters.rejected[exc.reason] += 1
             return False
-        self._counters.accepted += 1
+        if self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
+            return False
+        counters.accepted += 1
         self._latest[frame[0]] = msg
         return True
 
@@ -201,16 +224,19 @@ class CanHostLink:
     def command_frames(self, board: BoardRequest | None,
                        axes: list[AxisRequest]) -> list[CanFrame]:
         """QLA_BOARD_CONTROL (if ``board``) then one QLA_COMMAND_CHn per axis request."""
-        encode = self.codec.encode
         frames = []
         if board is not None:
-            frames.append(encode(BoardControl(
+            frames.append(self._encode_board(BoardControl(
                 board.power is not None, bool(board.power), board.relay is not None,
                 bool(board.relay), board.watchdog_ticks is not None, board.watchdog_ticks or 0,
                 self._tx[self._board_id].next())))
+        encode_cmd = self._encode_cmd
         for axis in axes:
-            frames.append(encode(ChannelCommand(
+            mode = _MODES.get(axis.mode)
+            if mode is None:
+                mode = ControlMode(axis.mode)       # ValueError: not a mode
+            frames.append(encode_cmd[axis.channel](ChannelCommand(
                 axis.channel, 0 if axis.dac is None else axis.dac, axis.dac is not None,
-                axis.enable is not None, bool(axis.enable), ControlMode(axis.mode),
+                axis.enable is not None, bool(axis.enable), mode,
                 self._tx[self._cmd_ids[axis.channel]].next())))
         return frames
