@@ -24,14 +24,12 @@ from ..wire.can_codec import (
     ChannelCommand,
     ControlMode,
     EncoderFeedback,
-    FrameError,
     QlaCanCodec,
     Status,
     Timestamp,
     frame_id,
 )
 from ..io_config import SYSCLK_HZ
-from ..wire.eth_codec import PacketError
 from .base import (
     AxisRequest,
     BoardRequest,
@@ -82,16 +80,10 @@ class CanAmpLink:
 
     def accept(self, frame: CanFrame) -> tuple[Request, ...] | None:
         """Requests of one received frame; None if it is invalid, a repeat or older."""
-        counters = self._counters
-        counters.received += 1              # LinkCounters.admit, inline
-        try:
-            msg: Any = self.codec.decode(frame[0], frame[1])
-        except (FrameError, PacketError) as exc:
-            counters.rejected[exc.reason] += 1
+        msg = self._counters.admit(self.codec.decode, frame[0], frame[1])
+        if msg is None or self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
             return None
-        if self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
-            return None
-        counters.accepted += 1
+        self._counters.accepted += 1
         self._echo = msg.seq
         if type(msg) is ChannelCommand:
             return (AxisRequest(msg.channel, msg.dac if msg.valid else None,
@@ -166,16 +158,10 @@ class CanHostLink:
 
     def accept(self, frame: CanFrame) -> bool:
         """Store one received frame; True if it was valid and new."""
-        counters = self._counters
-        counters.received += 1              # LinkCounters.admit, inline
-        try:
-            msg: Any = self.codec.decode(frame[0], frame[1])
-        except (FrameError, PacketError) as exc:
-            counters.rejected[exc.reason] += 1
+        msg = self._counters.admit(self.codec.decode, frame[0], frame[1])
+        if msg is None or self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
             return False
-        if self._trackers[frame[0]].classify(msg.seq) is not SeqClass.NEW:
-            return False
-        counters.accepted += 1
+        self._counters.accepted += 1
         self._latest[frame[0]] = msg
         return True
 
