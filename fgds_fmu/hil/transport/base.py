@@ -54,28 +54,19 @@ class Transport(abc.ABC, Generic[F]):
         (None waits forever, 0 polls). Frames the medium carried that are not for this
         link are dropped and counted; the wait goes on for the time left."""
         self._check_open()
-        if timeout == 0:
-            # A poll: what the loop below does with a deadline of now, without the clock
-            # (one frame off the medium; a dropped one ends the poll, as the deadline has
-            # passed by then).
-            frame, ours = self._recv_internal(0.0)
-            if frame is None:
-                return None
-            if ours:
-                self.counters.received += 1
-                return frame
-            self.counters.dropped += 1
-            return None
-        deadline = deadline_after(timeout)
+        # A poll (timeout 0) takes one frame off the medium without reading the clock: a
+        # dropped one ends it, as the deadline has passed by then.
+        poll = timeout == 0
+        deadline = None if poll else deadline_after(timeout)
         while True:
-            frame, ours = self._recv_internal(remaining(deadline))
+            frame, ours = self._recv_internal(0.0 if poll else remaining(deadline))
             if frame is None:
                 return None
             if ours:
                 self.counters.received += 1
                 return frame
             self.counters.dropped += 1
-            if deadline is not None and remaining(deadline) == 0.0:
+            if poll or (deadline is not None and remaining(deadline) == 0.0):
                 return None
 
     @abc.abstractmethod
