@@ -11,8 +11,9 @@ from fgds_fmu.model.kinematics import (
     LIMITS, joint_transforms, mdh_transform, tip_jacobian, tip_jacobian_fast, tip_position, tip_position_fast,
     tip_positions)
 from fgds_fmu.model import closed_form
-from fgds_fmu.model.parameters import GRAVITY, Body, InertialParams
+from fgds_fmu.model.parameters import GRAVITY
 from fgds_fmu.model.rigid_body import closed_form_parameters
+from random_inertia import random_inertia
 
 RNG = np.random.default_rng(10)
 
@@ -140,22 +141,6 @@ def test_nominal_model_differs_from_the_true_one():
     assert abs(true.mass_matrix(q)[0, 0] / nom.mass_matrix(q)[0, 0] - 1) > 0.1
 
 
-def _random_body(rng, body):
-    """``body`` with every inertial parameter perturbed (products of inertia included)."""
-    a = rng.normal(size=(3, 3)) * 0.01
-    inertia = np.diag(np.abs(np.diag(body.inertia)) + 1e-4) + a @ a.T
-    com = np.array(body.com) + rng.uniform(-0.05, 0.05, 3)
-    return Body(mass=body.mass * rng.uniform(0.5, 2.0), com=tuple(com.tolist()),
-                inertia=tuple(tuple(r) for r in inertia.tolist()))
-
-
-def _random_inertia(rng) -> InertialParams:
-    p = TRUE_INERTIA
-    return replace(p, **{n: _random_body(rng, getattr(p, n)) for n in ("yaw", "pitch", "carriage", "counterweight")},
-                   carriage_com=p.carriage_com + rng.uniform(-0.02, 0.02),
-                   counterweight_com=p.counterweight_com + rng.uniform(-0.02, 0.02))
-
-
 def _close(a, b, tol=1e-12):
     """Equal to ``tol`` relative to the larger magnitude of the set (absolute below 1)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
@@ -174,7 +159,7 @@ def test_closed_form_terms_equal_pinocchio(which):
     scalings = [(1.0, 1.0, GRAVITY), (0.7, 1.0, GRAVITY), (1.3, 0.0, GRAVITY), (5.0, 5.0, GRAVITY),
                 (0.1, 2.0, 0.0), (float(rng.uniform(0.7, 1.3)), float(rng.uniform(0, 5)), float(rng.uniform(5, 12)))]
     for ms, cs, g in scalings:
-        rb = RigidBodyModel((base or _random_inertia(rng)).scaled(ms, cs), g)
+        rb = RigidBodyModel((base or random_inertia(rng)).scaled(ms, cs), g)
         for _ in range(40):
             q = rng.uniform(np.array(LIMITS.q_min) - 0.3, np.array(LIMITS.q_max) + 0.3)
             qd = rng.normal(scale=[2.0, 2.0, 0.5])
@@ -210,7 +195,7 @@ def test_closed_form_comparison_tells_every_coefficient_off_by_1e_9():
     1e-9 (in its own unit: kg·m², kg·m, N·m, J) is caught by the 1e-12 comparison with
     pinocchio above at some of 20 random states — no coefficient goes unchecked."""
     rng = np.random.default_rng(8)
-    rb = RigidBodyModel(_random_inertia(rng).scaled(1.1, 0.9), GRAVITY)
+    rb = RigidBodyModel(random_inertia(rng).scaled(1.1, 0.9), GRAVITY)
     states = [(rng.uniform(LIMITS.q_min, LIMITS.q_max), rng.normal(scale=[2.0, 2.0, 0.5])) for _ in range(20)]
     refs = [(rb.mass_matrix(q), rb.nonlinear_effects(q, qd), rb.potential_energy(q)) for q, qd in states]
     good = list(rb.closed_form)

@@ -22,6 +22,7 @@ import pytest
 
 from fgds_fmu.model.parameters import GRAVITY, NOMINAL_INERTIA, TRUE_INERTIA, Body, InertialParams
 from fgds_fmu.model.rigid_body import RigidBodyModel
+from random_inertia import random_inertia
 
 ROOT = Path(__file__).resolve().parents[2]
 NATIVE = ROOT / "fgds_fmu" / "fmu" / "native"
@@ -76,25 +77,6 @@ class NativeRigidBody:
         return self.lib.psm_rigid_body_energy(self.buf, (ctypes.c_double * 3)(*q), (ctypes.c_double * 3)(*qd))
 
 
-def _random_body(rng, body: Body) -> Body:
-    """The body with every parameter perturbed: mass x [0.5, 2], centre of mass +-5 cm, and a
-    random positive definite inertia (products of inertia included), so no term of the
-    derivation is tested only at zero."""
-    a = rng.normal(size=(3, 3)) * 0.01
-    inertia = np.diag(np.abs(np.diag(body.inertia)) + 1e-4) + a @ a.T
-    com = np.array(body.com) + rng.uniform(-0.05, 0.05, 3)
-    return Body(mass=body.mass * rng.uniform(0.5, 2.0), com=tuple(com.tolist()),
-                inertia=tuple(tuple(r) for r in inertia.tolist()))
-
-
-def _random_params(rng) -> InertialParams:
-    p = TRUE_INERTIA
-    return replace(p, yaw=_random_body(rng, p.yaw), pitch=_random_body(rng, p.pitch),
-                   carriage=_random_body(rng, p.carriage), counterweight=_random_body(rng, p.counterweight),
-                   carriage_com=p.carriage_com + rng.uniform(-0.02, 0.02),
-                   counterweight_com=p.counterweight_com + rng.uniform(-0.02, 0.02))
-
-
 def _random_state(rng):
     q = np.array([rng.uniform(-1.6, 1.6), rng.uniform(-0.9, 0.9), rng.uniform(-0.05, 0.30)])
     qd = rng.normal(scale=[2.0, 2.0, 0.5])
@@ -115,7 +97,7 @@ def test_closed_form_equals_pinocchio_and_crba(libs, params_name):
     random (fully populated) parameter sets, with mass and counterweight scaling."""
     rng = np.random.default_rng(12)
     for trial in range(4 if params_name == "random" else 1):
-        params = {"true": TRUE_INERTIA, "nominal": NOMINAL_INERTIA}.get(params_name) or _random_params(rng)
+        params = {"true": TRUE_INERTIA, "nominal": NOMINAL_INERTIA}.get(params_name) or random_inertia(rng)
         ms, cs = (1.0, 1.0) if trial == 0 else (rng.uniform(0.7, 1.4), rng.uniform(0.7, 1.4))
         g = GRAVITY if trial < 2 else rng.uniform(5.0, 12.0)
         pin_model = RigidBodyModel(params.scaled(ms, cs), g)
@@ -156,7 +138,7 @@ def test_python_closed_form_is_the_c_closed_form(libs, params_name):
 
     rng = np.random.default_rng(44)
     for trial in range(3):
-        params = TRUE_INERTIA if params_name == "true" else _random_params(rng)
+        params = TRUE_INERTIA if params_name == "true" else random_inertia(rng)
         ms, cs, g = (1.0, 1.0, GRAVITY) if trial == 0 else (rng.uniform(0.7, 1.4), rng.uniform(0.0, 3.0),
                                                            rng.uniform(5.0, 12.0))
         # springs off and end stops off: energy() is then the rigid body's alone
