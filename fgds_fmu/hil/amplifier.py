@@ -359,11 +359,7 @@ class EmulatedAmplifier:
             stamp = getattr(frame, "stamp", None)
             if requests:
                 self.transport.reply_to(frame)
-                at = None
-                if stamp is not None and self._stamps_on_clock:
-                    # The stamp is CLOCK_REALTIME (SO_TIMESTAMPNS); the clock is monotonic.
-                    at = self._clock() - (time.time() - stamp)
-                self._apply(requests, min_step, at)
+                self._apply(requests, min_step, self._arrival(stamp))
             if stamp is not None:
                 self._count_lags(time.time(), [stamp])
             return
@@ -379,19 +375,9 @@ class EmulatedAmplifier:
                         key = read_key(r)
                         if key is not None:
                             latest[getattr(f, "source", None), key] = i
-        stamped = self._stamps_on_clock and any(
-            getattr(f, "stamp", None) is not None for f in batch)
-        if stamped:
-            # The stamps are CLOCK_REALTIME (SO_TIMESTAMPNS); the clock is monotonic.
-            wall_now, clock_now = time.time(), self._clock()
         for i, (f, requests) in enumerate(accepted):
             if not requests:
                 continue
-            at = None
-            if stamped:
-                stamp = getattr(f, "stamp", None)
-                if stamp is not None:
-                    at = clock_now - (wall_now - stamp)
             if latest:
                 source = getattr(f, "source", None)
                 assert read_key is not None      # latest is filled only with it
@@ -400,10 +386,20 @@ class EmulatedAmplifier:
                 self.counters.superseded += len(requests) - len(kept)
                 requests = kept
             self.transport.reply_to(f)
-            self._apply(requests, min_step, at)
+            self._apply(requests, min_step, self._arrival(getattr(f, "stamp", None)))
         stamps = [s for s in (getattr(f, "stamp", None) for f in batch) if s is not None]
         if stamps:
             self._count_lags(time.time(), stamps)
+
+    def _arrival(self, stamp: float | None) -> float | None:
+        """When a datagram stamped ``stamp`` arrived, in s on the clock (None: not known).
+
+        The stamps are the kernel's CLOCK_REALTIME (SO_TIMESTAMPNS), ``time.time()``; the
+        wall clock is monotonic, so the datagram's age carries over. A simulated clock has
+        no relation to them."""
+        if stamp is None or not self._stamps_on_clock:
+            return None
+        return self._clock() - (time.time() - stamp)
 
     def _count_lags(self, now: float, stamps: list[float]) -> None:
         # The receive stamps are the kernel's CLOCK_REALTIME (SO_TIMESTAMPNS): time.time().
@@ -468,7 +464,7 @@ class EmulatedAmplifier:
     def amp_on_mask(self, board_id: int | None = None) -> int:
         """Amplifiers on now, bit 0 = channel 1 (primary board unless named)."""
         b = self._board(board_id)
-        if b.watchdog_timeout or not self._amps_released(b, self._time):
+        if not self._board_on(b, self._time):
             return 0                    # _amp_on is False for every channel
         return sum(1 << (ch - 1) for ch, c in b.channels.items()
                    if c.enable_request and not c.safety_disable)
@@ -515,9 +511,13 @@ class EmulatedAmplifier:
         # (BoardRegs-QLA.v, its mv_good timer: 40 ms).
         return b.power and t - b.power_since >= self._mv_good_delay - _EPS
 
+    def _board_on(self, b: _Board, t: float) -> bool:
+        """The board's part of the firmware's ``reg_disable``: no watchdog timeout, and
+        the amplifiers released after power (the hot loops take it once per board)."""
+        return not b.watchdog_timeout and self._amps_released(b, t)
+
     def _amp_on(self, b: _Board, c: _Channel, t: float) -> bool:
-        return (c.enable_request and not c.safety_disable and not b.watchdog_timeout
-                and self._amps_released(b, t))
+        return c.enable_request and not c.safety_disable and self._board_on(b, t)
 
     def _apply(self, requests, min_step: float, at: float | None = None) -> None:
         """Apply ``requests`` at ``at`` (s on the clock: when they arrived, if known) or now.
@@ -671,7 +671,7 @@ class EmulatedAmplifier:
         error = io.current_safety_max_error_bits
         for b in self._boards.values():
             # _amp_on, its board part once per board (a trip changes channels only)
-            board_on = not b.watchdog_timeout and self._amps_released(b, t)
+            board_on = self._board_on(b, t)
             for ch, c in b.channels.items():
                 if not (board_on and c.enable_request and not c.safety_disable):
                     c.error_since = None
@@ -712,7 +712,7 @@ class EmulatedAmplifier:
     def _step_plant(self, t0: float, t1: float) -> None:
         effort = [0.0] * _JOINTS
         b = self._primary
-        board_on = not b.watchdog_timeout and self._amps_released(b, t0)
+        board_on = self._board_on(b, t0)
         for j, c in enumerate(self._joint_channels):
             on = board_on and c.enable_request and not c.safety_disable    # _amp_on
             if on:
@@ -757,7 +757,7 @@ class EmulatedAmplifier:
         b = self._board(board_id)
         t = self._time
         q_all, qd_all = self._plant.q, self._plant.qd
-        board_on = self._amps_released(b, t) and not b.watchdog_timeout
+        board_on = self._board_on(b, t)
         channels = {}
         for ch, c in b.channels.items():
             on = board_on and c.enable_request and not c.safety_disable    # _amp_on
