@@ -37,7 +37,6 @@ import collections
 import enum
 import math
 import time
-from math import copysign, isfinite
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, NamedTuple, Sequence, cast
 
@@ -160,19 +159,16 @@ class ControllerAdapter:
         n = len(self.io.actuators)
         self._unwrap = [EncoderUnwrapper() for _ in range(n)]
         self._zero_dac = [a.current_to_dac(0.0).value for a in self.io.actuators]
-        # Per joint, what each period computes: the conversions of psm_io.json as their
-        # coefficients, evaluated in _measure and _step_controller as the ActuatorIo
-        # methods evaluate them (the same operations in the same order, so the same
-        # floats); a value those methods would reject goes to the method, which raises.
+        # Per joint, what each period measures: the conversions of psm_io.json as their
+        # coefficients, evaluated in _measure as the ActuatorIo methods evaluate them (the
+        # same operations in the same order, so the same floats); a value those methods
+        # would reject goes to the method, which raises.
         self._joint_io = tuple(
             (j, a.channel, u.update, a.bits_to_position.offset, a.bits_to_position.scale,
              a.pot_bits_to_voltage.scale, a.pot_bits_to_voltage.offset,
              a.pot_voltage_to_position.scale, a.pot_voltage_to_position.offset,
              a.bits_to_current.scale, a.bits_to_current.offset, a)
             for j, (a, u) in enumerate(zip(self.io.actuators, self._unwrap)))
-        self._dac_io = tuple(
-            (a.effort_to_current_scale, a.maximum_current, a.current_to_bits.scale,
-             a.current_to_bits.offset, a.effort_to_dac) for a in self.io.actuators)
         self._channels = channels
         self._mask = self._joint_mask()
         self.q = np.zeros(n)
@@ -450,22 +446,11 @@ class ControllerAdapter:
         try:
             tau = np.asarray(self.controller.step(self.q, self.qd, q_ref, qd_ref, qdd_ref),
                              dtype=float)
-            # effort_to_dac per joint: effort_to_current, then current_to_dac's limit and
-            # rounding; a non-finite effort or current goes to effort_to_dac, which raises.
             dac, saturated = [], []
-            for (scale, limit, bits_scale, bits_offset, effort_to_dac), effort in zip(
-                    self._dac_io, tau.tolist()):
-                current = effort * scale
-                if isfinite(current):
-                    limited = abs(current) > limit
-                    if limited:
-                        current = copysign(limit, current)
-                    dac.append(round(current * bits_scale + bits_offset))
-                else:
-                    bits = effort_to_dac(effort)
-                    dac.append(bits.value)
-                    limited = bits.saturated
-                saturated.append(limited)
+            for act, effort in zip(self.io.actuators, tau.tolist()):
+                bits = act.effort_to_dac(effort)
+                dac.append(bits.value)
+                saturated.append(bits.saturated)
         except ValueError as exc:
             self.disable(f"controller error: {exc}")
             return

@@ -138,7 +138,10 @@ class ActuatorIo:
 
     def current_to_dac(self, current_a: float) -> Bits:
         """Current (A) -> DAC bits, limited to ±maximum_current (flagged)."""
-        current_a = _finite(current_a, f"{self.name} current")
+        return self._limited_dac(_finite(current_a, f"{self.name} current"))
+
+    def _limited_dac(self, current_a: float) -> Bits:
+        # current_a is a finite float here
         limit = self.maximum_current
         saturated = abs(current_a) > limit
         if saturated:
@@ -148,6 +151,12 @@ class ActuatorIo:
 
     def effort_to_dac(self, effort: float) -> Bits:
         """Joint effort (N·m | N) -> DAC bits; ``saturated`` if the current limit applied."""
+        if type(effort) is float:
+            # The host's every period: a finite float needs no conversion or check.
+            current_a = effort * self.effort_to_current_scale
+            if math.isfinite(current_a):
+                return self._limited_dac(current_a)
+        # Anything else is converted and checked (the ValueError names effort or current).
         return self.current_to_dac(self.effort_to_current(effort))
 
     def dac_to_current(self, bits: int) -> float:
