@@ -72,7 +72,7 @@ class AdapterState(str, enum.Enum):
 class Cycle(NamedTuple):
     """One control period as the adapter saw it (SI)."""
 
-    time: float
+    time: float                   #: of the reference: the read request's (UDP), now (CAN)
     q_ref: np.ndarray
     qd_ref: np.ndarray
     qdd_ref: np.ndarray
@@ -154,7 +154,7 @@ class ControllerAdapter:
         self._velocity = velocity
         self._cutoff = velocity_cutoff_hz
         self._feedback_timeout = feedback_timeout
-        self._tolerance = tolerance
+        self._tolerance_list: list[float] = tolerance.tolist()
         self._enable_timeout = enable_timeout
         n = len(self.io.actuators)
         self._unwrap = [EncoderUnwrapper() for _ in range(n)]
@@ -179,6 +179,8 @@ class ControllerAdapter:
         self._fd_q = np.zeros(n)                   # software velocity: last position and
         self._fd_clock: float | None = None       # its amplifier time
         self._pending: Reading | None = None
+        #: (time, trajectory sample) of the read request in flight (UDP)
+        self._reference: tuple[float, tuple] | None = None
         self.last_reading: Reading | None = None
         self.state = AdapterState.ENABLING
         #: why the adapter disabled last ("" while it has not)
@@ -277,17 +279,33 @@ class ControllerAdapter:
 
     # --- driving ------------------------------------------------------------------------
     def open_cycle(self) -> None:
-        """Send what opens an exchange (UDP: the block read request; CAN: nothing)."""
+        """Send what opens an exchange (UDP: the block read request; CAN: nothing).
+
+        UDP: the reference is sampled at the instant the request left, while the board
+        answers. That is the instant the feedback describes (the FPGA latches what it
+        answers with when the request arrives), and it keeps the sampling off the path
+        from the response to the command. CAN feedback comes on the amplifier's schedule:
+        there :meth:`control` samples the reference.
+        """
         frames = self._link.open_cycle()
         for frame in frames:
             self.transport.send(frame)
-        if frames and self._meter is not None:
-            self._meter.opened(self._clock())
+        if frames:
+            t = self._clock()
+            if self._meter is not None:
+                self._meter.opened(t)
+            self._reference = (t, self.trajectory.sample(t))
 
     def poll(self, timeout: float = 0.0) -> bool:
         """Receive for up to ``timeout`` s or until a complete sample is in, then drain what
-        is queued; True if a fresh sample waits for :meth:`control`."""
+        is queued; True if a fresh sample waits for :meth:`control`.
+
+        UDP: the answer to the read just sent is the newest sample there can be, so the
+        poll ends with it (what is queued behind it answers older reads, and the next poll
+        counts it as such); CAN: the newest of the queued bursts is kept.
+        """
         recv, accept, link = self.transport.recv, self._link.accept, self._link
+        newest_on_answer = self.protocol == "eth"
         ready = self._pending is not None
         deadline = time.monotonic() + timeout
         while True:
@@ -300,10 +318,15 @@ class ControllerAdapter:
                     self._pending, ready = sample, True
                     if self._meter is not None:
                         self._meter.answered(self._clock())
+                    if newest_on_answer:
+                        return True
 
     def control(self) -> Cycle:
-        """One control period at ``clock()``: supervise, step the controller, command."""
+        """One control period: supervise at ``clock()``, step the controller on the
+        reference of the sample instant (UDP: when the read request left, see
+        :meth:`open_cycle`; CAN: now), command."""
         now = self._clock()
+        reference, self._reference = self._reference, None
         c = self.counters
         c.cycles += 1
         if self._since is None:
@@ -315,7 +338,8 @@ class ControllerAdapter:
             self._last_fresh = now
         else:
             c.missed += 1
-        q_ref, qd_ref, qdd_ref = self.trajectory.sample(now)
+        t_ref, (q_ref, qd_ref, qdd_ref) = (reference if reference is not None
+                                           else (now, self.trajectory.sample(now)))
         self._supervise(now, sample, q_ref)
         if self.state is not AdapterState.DISABLED and sample is not None:
             self._step_controller(q_ref, qd_ref, qdd_ref)
@@ -331,7 +355,7 @@ class ControllerAdapter:
                 self.transport.send(frame)
         tau = self._effort if axes and self.state is not AdapterState.DISABLED \
             else np.zeros(len(self._effort))
-        return Cycle(now, q_ref, qd_ref, qdd_ref, self.q.copy(), self.qd.copy(), tau.copy(),
+        return Cycle(t_ref, q_ref, qd_ref, qdd_ref, self.q.copy(), self.qd.copy(), tau.copy(),
                      sample is not None, self.state)
 
     def re_enable(self) -> None:
@@ -417,13 +441,14 @@ class ControllerAdapter:
             return
         if sample is None:
             return
-        error = np.abs(self.q - q_ref)
-        beyond = error > self._tolerance
-        if beyond.any():
-            j = int(beyond.argmax())          # the first joint beyond its tolerance
-            self.disable(f"tracking error: joint {j + 1} |q - q_ref| = {error[j]:.4g} "
-                         f"> {self._tolerance[j]:g}")
-            return
+        # On floats: at three joints cheaper than numpy's per-call overhead (this runs
+        # between the response and the command).
+        for j, (q, r, tolerance) in enumerate(zip(self.q.tolist(), q_ref.tolist(),
+                                                  self._tolerance_list)):
+            if abs(q - r) > tolerance:        # the first joint beyond its tolerance
+                self.disable(f"tracking error: joint {j + 1} |q - q_ref| = {abs(q - r):.4g} "
+                             f"> {tolerance:g}")
+                return
         mask = self._mask
         enabled = sample.amp_enabled_mask
         on = enabled & mask == mask
