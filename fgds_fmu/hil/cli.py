@@ -39,6 +39,11 @@ def _int_in(low: int, high: int, what: str, name: str = "a number"):
 
 _port = _int_in(0, 0xFFFF, "port", "a port number")
 _priority = _int_in(1, 99, "priority")
+#: up to 1 s: beyond, a timer slack is no longer a precision but a delay
+_slack_ns = _int_in(1, 1_000_000_000, "timer slack", "a number of nanoseconds")
+#: what fgds adapter asks of the kernel unless told: wake-ups on time (Linux's default
+#: for a SCHED_OTHER process is 50 000 ns, by which every sleep may end late)
+ADAPTER_TIMER_SLACK_NS = 1
 
 
 def _cpu_list(text: str) -> tuple[int, ...]:
@@ -195,6 +200,11 @@ def add_commands(subparsers) -> None:
     d.add_argument("--cpu", type=_cpu_list, metavar="LIST",
                    help="run only on these CPUs (comma-separated numbers, e.g. 1), away from "
                         "other real-time work")
+    d.add_argument("--timer-slack-ns", type=_slack_ns, metavar="NS",
+                   help=f"Linux timer slack of the process (default "
+                        f"{ADAPTER_TIMER_SLACK_NS} ns where the kernel offers it: a period's "
+                        f"sleep ends on time; the kernel's own default, 50000, lets every "
+                        f"wake-up come up to 50 us late; SCHED_FIFO has none)")
     d.set_defaults(func=cmd_adapter)
 
 
@@ -377,6 +387,29 @@ def set_realtime_priority(priority: int) -> None:
                          f"CAP_SYS_NICE") from None
 
 
+def set_timer_slack(ns: int, *, required: bool = True) -> bool:
+    """Set this process's timer slack (Linux ``prctl(PR_SET_TIMERSLACK)``): by how much
+    the kernel may defer the end of a sleep to group wake-ups. True if set; without the
+    call (another OS) False, or ValueError with the reason when ``required``."""
+    import ctypes
+    import os
+
+    pr_set_timerslack = 29                  # linux/prctl.h
+    if not 1 <= ns <= 1_000_000_000:
+        raise ValueError(f"--timer-slack-ns must be 1..1000000000, got {ns}")
+    if not sys.platform.startswith("linux"):
+        if required:
+            raise ValueError(f"--timer-slack-ns {ns}: timer slack is a Linux setting")
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(pr_set_timerslack, ctypes.c_ulong(ns), 0, 0, 0) != 0:
+        error = ctypes.get_errno()
+        if required:
+            raise ValueError(f"--timer-slack-ns {ns}: refused ({os.strerror(error)})")
+        return False
+    return True
+
+
 def set_cpu_affinity(cpus: tuple[int, ...]) -> None:
     """Run this process on ``cpus`` only; ValueError with the reason if refused."""
     import os
@@ -418,6 +451,8 @@ def cmd_adapter(args) -> int:
         set_cpu_affinity(args.cpu)
     if args.rt_priority is not None:
         set_realtime_priority(args.rt_priority)
+    set_timer_slack(args.timer_slack_ns or ADAPTER_TIMER_SLACK_NS,
+                    required=args.timer_slack_ns is not None)
     io = load_io_config(args.io_config) if args.io_config else None
     adapter = open_adapter(args.transport, channel=args.channel, bind=args.bind,
                            peer=args.peer, ip=args.ip, controller=args.controller,

@@ -6,10 +6,11 @@ import socket
 import subprocess
 import time
 import sys
+from pathlib import Path
 
 import pytest
 
-from fgds_fmu.hil.cli import add_commands, main
+from fgds_fmu.hil.cli import ADAPTER_TIMER_SLACK_NS, add_commands, main, set_timer_slack
 from fgds_fmu.hil.session import FPGA_PORT, amplifier_bind
 
 
@@ -104,6 +105,8 @@ def test_bad_input_gives_one_line_errors(capsys, argv, message, exit_code):
     (["adapter", "--rt-priority", "100"], "must be 1..99"),
     (["adapter", "--cpu", "one"], "expected CPU numbers like 0 or 0,1"),
     (["adapter", "--cpu", "-1"], "expected CPU numbers >= 0"),
+    (["adapter", "--timer-slack-ns", "0"], "timer slack must be 1..1000000000"),
+    (["adapter", "--timer-slack-ns", "5us"], "not a number of nanoseconds"),
 ])
 def test_bad_values_are_argparse_errors(capsys, argv, message):
     with pytest.raises(SystemExit) as done:
@@ -136,8 +139,30 @@ def _free_port():
         return probe.getsockname()[1]
 
 
-def test_amp_and_adapter_in_two_processes_over_udp(capsys):
+SLACK = Path("/proc/self/timerslack_ns")     # Linux 4.6 and later
+
+
+@pytest.fixture
+def timer_slack():
+    """This process's timer slack (ns) as read from /proc, restored after the test."""
+    if not SLACK.exists():
+        pytest.skip("no /proc/self/timerslack_ns (not Linux)")
+    before = int(SLACK.read_text())
+    yield lambda: int(SLACK.read_text())
+    set_timer_slack(before)
+
+
+def test_set_timer_slack_sets_the_process_timer_slack(timer_slack):
+    assert set_timer_slack(1234) and timer_slack() == 1234
+    assert set_timer_slack(50_000) and timer_slack() == 50_000
+    with pytest.raises(ValueError, match="must be 1..1000000000"):
+        set_timer_slack(0)
+    assert timer_slack() == 50_000
+
+
+def test_amp_and_adapter_in_two_processes_over_udp(capsys, timer_slack):
     amp_port, host_port = _free_port(), _free_port()
+    set_timer_slack(50_000)                      # the kernel's default, as a new process has
     amp = subprocess.Popen(
         [sys.executable, "-m", "fgds_fmu.hil.cli", "amp", "--transport", "udp", "--port",
          str(amp_port), "--no-broadcast", "--plant", "fmu", "--rate", "500",
@@ -156,6 +181,7 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys):
         amp.kill()
     adapter = json.loads(out)
     assert adapter["adapter"]["fresh"] > 100, adapter["reason"]
+    assert timer_slack() == ADAPTER_TIMER_SLACK_NS   # the adapter's wake-ups on time
     # Switched off at the end (exit 0); on a loaded machine a stall may have cut the
     # feedback first, and the adapter says so with exit 1.
     assert adapter["state"] == "disabled"
