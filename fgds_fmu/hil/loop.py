@@ -327,6 +327,9 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     heap = RealtimeHeap().__enter__()
     end = time.monotonic() + duration
     starts: list[float] = []
+    #: per cycle, the time control() took: supervision, the controller step, conversions
+    #: and the command -- what the period must hold besides the wake-up and the exchange
+    computing: list[float] = []
     schedule = None
     if adapter.protocol == "eth":
         schedule = Periodic(period)
@@ -340,8 +343,10 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
                 adapter.poll(timeout=max(0.0, start + wait - time.monotonic()))
             else:
                 adapter.poll(timeout=2.0 * period)
-            starts.append(time.monotonic())
+            start = time.monotonic()
+            starts.append(start)
             cycle = adapter.control()
+            computing.append(time.monotonic() - start)
             if on_cycle is not None:
                 on_cycle(cycle)
             heap.idle()
@@ -352,7 +357,7 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
         heap.__exit__(None, None, None)
     jitter: np.ndarray | list[float] = np.abs(np.diff(starts) - period) if len(starts) > 1 else []
     stats = {"cycles": len(starts), "period_jitter": percentiles_us(jitter),
-             "interrupted": interrupted}
+             "control": percentiles_us(computing), "interrupted": interrupted}
     if schedule is not None:
         stats["schedule"] = schedule.stats()
     return stats

@@ -354,6 +354,9 @@ def test_drive_adapter_waits_for_answers_as_asked():
             assert adapter.state is AdapterState.DISABLED
             assert adapter.reason.startswith("feedback lost")
             cycles[wait] = stats["cycles"]
+            # every cycle's control() is timed: what the period holds besides the exchange
+            assert stats["control"]["n"] == stats["cycles"] > 0
+            assert 0 < stats["control"]["p50_us"] <= stats["control"]["max_us"]
     finally:
         silent.close()
     # 100 periods of 1 ms: "period" runs most of them, "receive" blocks 20 ms per read
