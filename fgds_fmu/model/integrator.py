@@ -45,35 +45,52 @@ class StepFailed(ValueError):
     """The step needed more than MAX_EVALUATIONS evaluations (tolerance too small for the step)."""
 
 
+# The three functions below run for every sub-step of every simulation: they are written
+# out per joint (no per-joint loop or comprehension, each of which costs more than its
+# arithmetic at n = 3), with the same floating-point operations in the same order.
+
 def _region(q: Vec, lo: Vec, hi: Vec) -> tuple[int, int, int]:
     """Per joint: −1 below its end-stop boundary lo, +1 above hi, 0 between (as PSMPlant._acc)."""
-    return tuple(-1 if q[j] < lo[j] else (1 if q[j] > hi[j] else 0) for j in range(3))  # type: ignore[return-value]
+    q0, q1, q2 = q
+    return (-1 if q0 < lo[0] else (1 if q0 > hi[0] else 0),
+            -1 if q1 < lo[1] else (1 if q1 > hi[1] else 0),
+            -1 if q2 < lo[2] else (1 if q2 > hi[2] else 0))
 
 
 def _rk4(acc: Acc, x: Vec, v: Vec, a1: Vec, u: Vec, t: float, h: float):
     """The classic RK4 stages from (x, v) with a1 = f(x, v, t): the end point, the stage points
     and the last stage (v4, a4), in the order of operations of the fixed-step plant."""
-    x2 = [x[j] + 0.5 * h * v[j] for j in range(3)]
-    v2 = [v[j] + 0.5 * h * a1[j] for j in range(3)]
+    x0, x1, x2_ = x
+    v0, v1, v2_ = v
+    hh = 0.5 * h                          # 0.5 * h * y is (0.5 * h) * y
+    x2 = [x0 + hh * v0, x1 + hh * v1, x2_ + hh * v2_]
+    v2 = [v0 + hh * a1[0], v1 + hh * a1[1], v2_ + hh * a1[2]]
     a2 = acc(x2, v2, u, t + 0.5 * h)
-    x3 = [x[j] + 0.5 * h * v2[j] for j in range(3)]
-    v3 = [v[j] + 0.5 * h * a2[j] for j in range(3)]
+    x3 = [x0 + hh * v2[0], x1 + hh * v2[1], x2_ + hh * v2[2]]
+    v3 = [v0 + hh * a2[0], v1 + hh * a2[1], v2_ + hh * a2[2]]
     a3 = acc(x3, v3, u, t + 0.5 * h)
-    x4 = [x[j] + h * v3[j] for j in range(3)]
-    v4 = [v[j] + h * a3[j] for j in range(3)]
+    x4 = [x0 + h * v3[0], x1 + h * v3[1], x2_ + h * v3[2]]
+    v4 = [v0 + h * a3[0], v1 + h * a3[1], v2_ + h * a3[2]]
     a4 = acc(x4, v4, u, t + h)
-    xn = [x[j] + (h / 6.0) * (v[j] + 2 * v2[j] + 2 * v3[j] + v4[j]) for j in range(3)]
-    vn = [v[j] + (h / 6.0) * (a1[j] + 2 * a2[j] + 2 * a3[j] + a4[j]) for j in range(3)]
+    h6 = h / 6.0
+    xn = [x0 + h6 * (v0 + 2 * v2[0] + 2 * v3[0] + v4[0]),
+          x1 + h6 * (v1 + 2 * v2[1] + 2 * v3[1] + v4[1]),
+          x2_ + h6 * (v2_ + 2 * v2[2] + 2 * v3[2] + v4[2])]
+    vn = [v0 + h6 * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0]),
+          v1 + h6 * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1]),
+          v2_ + h6 * (a1[2] + 2 * a2[2] + 2 * a3[2] + a4[2])]
     return xn, vn, (x2, x3, x4), v4, a4
 
 
 def _error_ratio(h: float, xn: Vec, vn: Vec, v4: Vec, a4: Vec, a5: Vec, tol: float) -> float:
     """max over q, q̇ of |h·(k4 − k5)/6| / (tol·(1 + |y|)); ≤ 1 accepts."""
-    r = 0.0
-    for j in range(3):
-        r = max(r, abs(h / 6.0 * (v4[j] - vn[j])) / (tol * (1.0 + abs(xn[j]))),
-                abs(h / 6.0 * (a4[j] - a5[j])) / (tol * (1.0 + abs(vn[j]))))
-    return r
+    h6 = h / 6.0
+    r = max(0.0, abs(h6 * (v4[0] - vn[0])) / (tol * (1.0 + abs(xn[0]))),
+            abs(h6 * (a4[0] - a5[0])) / (tol * (1.0 + abs(vn[0]))))
+    r = max(r, abs(h6 * (v4[1] - vn[1])) / (tol * (1.0 + abs(xn[1]))),
+            abs(h6 * (a4[1] - a5[1])) / (tol * (1.0 + abs(vn[1]))))
+    return max(r, abs(h6 * (v4[2] - vn[2])) / (tol * (1.0 + abs(xn[2]))),
+               abs(h6 * (a4[2] - a5[2])) / (tol * (1.0 + abs(vn[2]))))
 
 
 def _crossing_fraction(x: Vec, xn: Vec, start: tuple, lo: Vec, hi: Vec) -> float:
@@ -127,8 +144,9 @@ def _substep(acc: Acc, x: Vec, v: Vec, a: Vec, u: Vec, ts: float, te: float, h: 
                              f"(tolerance {tol!r} too small for it)")
         xn, vn, stages, v4, a4 = _rk4(acc, x, v, a, u, tcur, hc)
         evals += 3
-        if start is not None and hc > EVENT_RESOLUTION * h and any(
-                _region(p, lo, hi) != start for p in (*stages, xn)):
+        if start is not None and hc > EVENT_RESOLUTION * h and (
+                _region(stages[0], lo, hi) != start or _region(stages[1], lo, hi) != start
+                or _region(stages[2], lo, hi) != start or _region(xn, lo, hi) != start):
             # Land just before the crossing; the next piece then crosses in a short step.
             hc = max(EVENT_RESOLUTION * h, 0.99 * hc * _crossing_fraction(x, xn, start, lo, hi))
             last = False

@@ -202,28 +202,34 @@ class PSMPlant:
         its bindings: docs/design.md, ``tools/bench_dynamics.py --python``). Equivalence is
         checked in the tests."""
         p = self.params
-        h00, h01, h02, h11, h12, h22, n0, n1, n2 = closed_form_terms(self._closed_form, q[0], q[1], q[2],
-                                                                     qd[0], qd[1], qd[2])
-        n = (n0, n1, n2)
+        q0, q1, q2 = q
+        v0, v1, v2 = qd
+        h00, h01, h02, h11, h12, h22, n0, n1, n2 = closed_form_terms(self._closed_form, q0, q1, q2,
+                                                                     v0, v1, v2)
+        # Per joint, written out (no loop: at n = 3 the loop costs more than its arithmetic),
+        # the same operations in the same order as the vector methods and the C plant.
+        tanh = math.tanh
         fc, fv, vs, k, o = self._fc_l, self._fv_l, self._vs_l, self._k_l, self._o_l
-        rhs = [0.0, 0.0, 0.0]
-        for i in range(3):
-            v = qd[i]
-            sgn = math.tanh(v / vs[i])
-            f = fc[i] * sgn + fv[i] * v
-            if i == 2:
-                f += self._stribeck * math.exp(-(v / self._vst) ** 2) * sgn + self._cable_fv * v
-            r = tau[i] - n[i] - k[i] * q[i] - o[i] - f
-            if p.hard_stops:
-                lo, hi = self._stop_lo_l[i], self._stop_hi_l[i]
-                pen = q[i] - lo if q[i] < lo else (q[i] - hi if q[i] > hi else 0.0)
-                if pen != 0.0:
-                    r -= self._stop_k_l[i] * pen + self._stop_d_l[i] * v
-            rhs[i] = r
+        sgn0, sgn1, sgn2 = tanh(v0 / vs[0]), tanh(v1 / vs[1]), tanh(v2 / vs[2])
+        f2 = fc[2] * sgn2 + fv[2] * v2
+        f2 += self._stribeck * math.exp(-(v2 / self._vst) ** 2) * sgn2 + self._cable_fv * v2
+        r0 = tau[0] - n0 - k[0] * q0 - o[0] - (fc[0] * sgn0 + fv[0] * v0)
+        r1 = tau[1] - n1 - k[1] * q1 - o[1] - (fc[1] * sgn1 + fv[1] * v1)
+        r2 = tau[2] - n2 - k[2] * q2 - o[2] - f2
+        if p.hard_stops:
+            lo, hi, sk, sd = self._stop_lo_l, self._stop_hi_l, self._stop_k_l, self._stop_d_l
+            if not lo[0] <= q0 <= hi[0]:
+                r0 -= sk[0] * (q0 - lo[0] if q0 < lo[0] else q0 - hi[0]) + sd[0] * v0
+            if not lo[1] <= q1 <= hi[1]:
+                r1 -= sk[1] * (q1 - lo[1] if q1 < lo[1] else q1 - hi[1]) + sd[1] * v1
+            if not lo[2] <= q2 <= hi[2]:
+                r2 -= sk[2] * (q2 - lo[2] if q2 < lo[2] else q2 - hi[2]) + sd[2] * v2
         if p.disturbance_amplitude:
-            for i in range(3):
-                rhs[i] -= self._dist_a_l[i] * math.sin(self._dist_w_l[i] * t + self._dist_phi_l[i])
-        return list(solve_spd3(h00, h01, h02, h11, h12, h22, rhs[0], rhs[1], rhs[2]))  # H·q̈ = rhs
+            a, w, phi, sin = self._dist_a_l, self._dist_w_l, self._dist_phi_l, math.sin
+            r0 -= a[0] * sin(w[0] * t + phi[0])
+            r1 -= a[1] * sin(w[1] * t + phi[1])
+            r2 -= a[2] * sin(w[2] * t + phi[2])
+        return list(solve_spd3(h00, h01, h02, h11, h12, h22, r0, r1, r2))  # H·q̈ = rhs
 
     def step(self, q, qd, tau, t: float, dt: float, f_e=None):
         """Advance (q, q̇) from t to t + dt under the commanded effort τ held constant.
