@@ -297,12 +297,13 @@ class ControllerAdapter:
             self._reference = (t, self.trajectory.sample(t))
 
     def poll(self, timeout: float = 0.0) -> bool:
-        """Receive for up to ``timeout`` s or until a complete sample is in, then drain what
-        is queued; True if a fresh sample waits for :meth:`control`.
+        """Receive for up to ``timeout`` s or until a complete sample is in; True if a
+        fresh sample waits for :meth:`control`.
 
-        UDP: the answer to the read just sent is the newest sample there can be, so the
-        poll ends with it (what is queued behind it answers older reads, and the next poll
-        counts it as such); CAN: the newest of the queued bursts is kept.
+        CAN: what is queued behind the sample is drained too, and the newest complete
+        burst kept. UDP: the answer to the read just sent is the newest sample there can
+        be, so the poll ends with it (anything queued behind it answers no outstanding
+        read, and the next poll counts it as such).
         """
         recv, accept, link = self.transport.recv, self._link.accept, self._link
         newest_on_answer = self.protocol == "eth"
@@ -443,7 +444,8 @@ class ControllerAdapter:
             return
         # On floats: at three joints cheaper than numpy's per-call overhead (this runs
         # between the response and the command).
-        for j, (q, r, tolerance) in enumerate(zip(self.q.tolist(), q_ref.tolist(),
+        reference = np.asarray(q_ref, dtype=float).tolist()   # any trajectory's sample
+        for j, (q, r, tolerance) in enumerate(zip(self.q.tolist(), reference,
                                                   self._tolerance_list)):
             if abs(q - r) > tolerance:        # the first joint beyond its tolerance
                 self.disable(f"tracking error: joint {j + 1} |q - q_ref| = {abs(q - r):.4g} "

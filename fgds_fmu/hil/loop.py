@@ -343,10 +343,10 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
                 adapter.poll(timeout=max(0.0, start + wait - time.monotonic()))
             else:
                 adapter.poll(timeout=2.0 * period)
-            start = time.monotonic()
-            starts.append(start)
+            began = time.monotonic()
+            starts.append(began)
             cycle = adapter.control()
-            computing.append(time.monotonic() - start)
+            computing.append(time.monotonic() - began)
             if on_cycle is not None:
                 on_cycle(cycle)
             heap.idle()
