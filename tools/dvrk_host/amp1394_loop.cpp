@@ -13,10 +13,12 @@
 // computation of a controller (the loop itself computes nothing: it writes zero current),
 // to see how the overruns depend on the time left in the period.
 //
-// Prints one JSON object: cycles, overruns (cycles whose exchange ended after the next
-// deadline), read and write failures, exchange time (ReadAllBoards + WriteAllBoards) and
-// wake-up lateness (a cycle's start after its deadline) percentiles in us, and feedback losses: runs of failed reads lasting 20 ms or more, the
-// adapter's (and the dVRK's) feedback timeout. Exit 0 if it ran, 1 if no board was found.
+// Prints one JSON object: cycles, overruns (cycles whose write ended after the next
+// deadline), read and write failures, percentiles in us of the exchange time
+// (ReadAllBoards + WriteAllBoards, without the -w work) and of the wake-up lateness (a
+// cycle's start after its deadline), and feedback losses: runs of failed reads lasting
+// 20 ms or more, the adapter's (and the dVRK's) feedback timeout. Exit 0 if it ran, 1 if
+// no board was found.
 #include "AmpIO.h"
 #include "BasePort.h"
 #include "PortFactory.h"
@@ -111,10 +113,13 @@ int main(int argc, char **argv) {
         wake_us.push_back(std::chrono::duration<double, std::micro>(start - deadline).count());
         bool read_ok = port->ReadAllBoards();
         for (AmpIO *b : boards) read_ok = read_ok && b->ValidRead();
+        Clock::duration worked{};
         if (work_us > 0) {
-            const auto done = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+            const auto began = Clock::now();
+            const auto done = began + std::chrono::duration_cast<Clock::duration>(
                 std::chrono::duration<double, std::micro>(work_us));
             while (Clock::now() < done) {}
+            worked = Clock::now() - began;
         }
         for (AmpIO *b : boards)
             for (unsigned int axis = 0; axis < b->GetNumMotors(); axis++) {
@@ -123,7 +128,7 @@ int main(int argc, char **argv) {
             }
         if (!port->WriteAllBoards()) write_failures++;
         auto end = Clock::now();
-        exchange_us.push_back(std::chrono::duration<double, std::micro>(end - start).count());
+        exchange_us.push_back(std::chrono::duration<double, std::micro>(end - start - worked).count());
         if (!read_ok) {
             read_failures++;
             if (!failing) { failing = true; counted = false; failing_since = start; }
@@ -140,7 +145,8 @@ int main(int argc, char **argv) {
         next += period;
     }
     AmpIO::WritePowerEnableAll(port, false);
-    std::cout << "{\"library\": \"Amp1394\", \"protocol\": \"" << protocol << "\", \"rate_hz\": " << rate << ", \"work_us\": " << work_us << ", \"timer_slack_ns\": " << prctl(PR_GET_TIMERSLACK)
+    std::cout << "{\"library\": \"Amp1394\", \"protocol\": \"" << protocol << "\", \"rate_hz\": " << rate
+              << ", \"work_us\": " << work_us << ", \"timer_slack_ns\": " << prctl(PR_GET_TIMERSLACK)
               << ", \"cycles\": " << exchange_us.size() << ", \"overruns\": " << overruns
               << ", \"overrun_percent\": " << 100.0 * overruns / std::max<size_t>(exchange_us.size(), 1)
               << ", \"read_failures\": " << read_failures << ", \"write_failures\": " << write_failures
