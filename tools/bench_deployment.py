@@ -113,7 +113,8 @@ def run_adapter(rate: float, seconds: float, rt_priority: int | None,
             "cycles": t["cycles"],
             "overrun_percent": t["schedule"]["overrun_percent"],
             "wake_us": t["schedule"]["wake_lateness"]["p50_us"],
-            "control_us": t["control"]["p50_us"] if "control" in t else None,
+            "control_us": ((t["control"]["p50_us"], t["control"]["p99_us"]) if "control" in t
+                           else None),
             "p50_us": t["latency"]["p50_us"], "p99_us": t["latency"]["p99_us"],
             "feedback_losses": d["adapter"]["disables"].get("feedback lost", 0),
             "missed": d["adapter"]["missed"], "end": end}
@@ -140,7 +141,7 @@ def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None,
     return {"side": "Amp1394 library" if not work_us else f"Amp1394 +{work_us:g} us",
             "cycles": d["cycles"],
             "overrun_percent": d["overrun_percent"], "wake_us": d["wake_us"]["p50"],
-            "control_us": work_us, "p50_us": d["exchange_us"]["p50"],
+            "control_us": (work_us, work_us), "p50_us": d["exchange_us"]["p50"],
             "p99_us": d["exchange_us"]["p99"], "feedback_losses": d["feedback_losses"],
             "missed": d["read_failures"], "end": "ran to the end"}
 
@@ -232,12 +233,13 @@ def main(argv=None) -> int:
           f"{' on CPU ' + args.host_cpu if args.host_cpu else ''}, timer slack "
           f"{args.host_timer_slack_ns} ns; adapter --response-wait "
           f"{args.response_wait}")
-    print(f"{'side':<18} {'cycles':>7} {'overruns':>9} {'wake p50':>9} {'control p50':>12} "
+    print(f"{'side':<18} {'cycles':>7} {'overruns':>9} {'wake p50':>9} {'control p50/p99':>16} "
           f"{'exchange p50':>13} {'p99':>8} {'missed':>7} {'losses':>7}  end")
     for r in rows:
-        control = "-" if r["control_us"] is None else f"{r['control_us']:.0f} us"
+        control = ("-" if r["control_us"] is None
+                   else "{:.0f}/{:.0f} us".format(*r["control_us"]))
         print(f"{r['side']:<18} {r['cycles']:>7} {r['overrun_percent']:>8.2f}% "
-              f"{r['wake_us']:>6.0f} us {control:>12} "
+              f"{r['wake_us']:>6.0f} us {control:>16} "
               f"{r['p50_us']:>10.0f} us {r['p99_us']:>5.0f} us {r['missed']:>7} "
               f"{r['feedback_losses']:>7}  {r['end']}")
     share = {side: _share([r for r in rows if r["side"] == side])
