@@ -66,7 +66,26 @@ def test_the_poll_ends_with_the_answer_and_leaves_the_rest_queued():
         assert adapter.control().fresh
         # The quadlet answer is still there for the next poll, which counts it as an
         # answer to no outstanding read and finds no sample in it.
-        unexpected = link.unexpected_label
+        refused = link.unexpected_label + sum(link.counters.rejected.values())
         assert not adapter.poll(0.0)
         assert link.counters.received == received + 2
-        assert link.unexpected_label + sum(link.counters.rejected.values()) > unexpected
+        assert link.unexpected_label + sum(link.counters.rejected.values()) == refused + 1
+
+
+class ListTrajectory:
+    """The default sinusoid, sampled as plain lists (any sequence is a reference)."""
+
+    def __init__(self):
+        from fgds_fmu.trajectory import SinusoidTrajectory
+
+        self.base = SinusoidTrajectory()
+
+    def sample(self, t):
+        return tuple(x.tolist() for x in self.base.sample(t))
+
+
+@pytest.mark.parametrize("transport", ["virtual", "udp"])
+def test_a_trajectory_may_sample_lists(transport):
+    with open_session(transport, rate=1.0 / T, trajectory=ListTrajectory()) as s:
+        run = s.run(0.1)
+    assert s.adapter.state.value == "enabled" and not run.disables
