@@ -304,6 +304,21 @@ def _timing_line(timing: dict) -> str:
     return text
 
 
+def _adapter_timing_line(timing: dict) -> str:
+    """How fgds adapter's periods were spent (docs/deployment_timing.md): overruns and
+    wake-up lateness (UDP, where the adapter keeps the schedule), its control() time, the
+    exchange (read request to answer)."""
+    control, parts = timing["control"], []
+    schedule, latency = timing.get("schedule"), timing.get("latency")
+    if schedule:
+        parts.append(f"overruns {schedule['overruns']} ({schedule['overrun_percent']:.2f} %), "
+                     f"wake-up p50 {schedule['wake_lateness']['p50_us']:.0f} us")
+    parts.append(f"control p50 {control['p50_us']:.0f} us p99 {control['p99_us']:.0f} us")
+    if latency:
+        parts.append(f"exchange p50 {latency['p50_us']:.0f} us p99 {latency['p99_us']:.0f} us")
+    return "timing: " + ", ".join(parts)
+
+
 # --- amp --------------------------------------------------------------------------------
 
 def cmd_amp(args) -> int:
@@ -501,6 +516,7 @@ def cmd_adapter(args) -> int:
             print(f"  RMS joint error (measured) {rms[0]:.3e} rad {rms[1]:.3e} rad "
                   f"{rms[2]:.3e} m")
         print("  adapter: " + _counters_line(summary["adapter"]))
+        print("  " + _adapter_timing_line(summary["timing"]))
     if stats.get("interrupted"):
         print(f"fgds adapter: interrupted ({stats['interrupted']}) after {stats['cycles']} "
               f"cycles; the figures above are those gathered", file=sys.stderr)

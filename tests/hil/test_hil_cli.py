@@ -207,3 +207,18 @@ def test_the_emulator_summary_names_each_trip():
     many = [(0.1 * i, "watchdog", 6, 0) for i in range(10)]
     assert _trips_line(many, shown=2) == ("trips (10): watchdog board 6 at 0.000 s, "
                                           "watchdog board 6 at 0.100 s and 8 more")
+
+
+def test_the_adapter_text_summary_says_how_the_periods_were_spent():
+    from fgds_fmu.hil.cli import _adapter_timing_line
+
+    control = {"n": 10, "p50_us": 84.6, "p99_us": 171.2, "max_us": 300.0}
+    udp = {"control": control, "latency": {"p50_us": 198.4, "p99_us": 360.0},
+           "schedule": {"overruns": 3, "overrun_percent": 0.5312,
+                        "wake_lateness": {"p50_us": 41.2}}}
+    assert _adapter_timing_line(udp) == (
+        "timing: overruns 3 (0.53 %), wake-up p50 41 us, control p50 85 us p99 171 us, "
+        "exchange p50 198 us p99 360 us")
+    # CAN: the amplifier keeps the schedule; no exchange is timed by the adapter
+    assert _adapter_timing_line({"control": control, "latency": None}) == \
+        "timing: control p50 85 us p99 171 us"
