@@ -200,6 +200,11 @@ def add_commands(subparsers) -> None:
     d.add_argument("--cpu", type=_cpu_list, metavar="LIST",
                    help="run only on these CPUs (comma-separated numbers, e.g. 1), away from "
                         "other real-time work")
+    d.add_argument("--idle", choices=("sleep", "spin"), default="sleep",
+                   help="how to wait for the next period and for an answer: sleep (default) "
+                        "in the kernel; spin: poll without sleeping, which wakes on time and "
+                        "keeps the caches warm but takes a whole CPU (use it with --cpu on "
+                        "a core of its own)")
     d.add_argument("--timer-slack-ns", type=_slack_ns, metavar="NS",
                    help=f"Linux timer slack of the process (default "
                         f"{ADAPTER_TIMER_SLACK_NS} ns where the kernel offers it: a period's "
@@ -494,7 +499,7 @@ def cmd_adapter(args) -> int:
 
     try:
         stats = drive_adapter(adapter, 1.0 / args.rate, args.duration, on_cycle,
-                              response_wait=args.response_wait)
+                              response_wait=args.response_wait, idle=args.idle)
         adapter.power_off()
     finally:
         adapter.transport.close()

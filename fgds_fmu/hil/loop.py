@@ -304,11 +304,13 @@ class RealtimeHeap:
 UDP_CONTROL_SHARE = 0.25
 #: how long :func:`drive_adapter` waits for a UDP read response (see there)
 RESPONSE_WAITS = ("period", "receive")
+#: how :func:`drive_adapter` waits, for the next period and for an answer (see there)
+IDLE_MODES = ("sleep", "spin")
 
 
 def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
                   on_cycle: Callable[[Cycle], None] | None = None,
-                  response_wait: str = "period") -> dict:
+                  response_wait: str = "period", idle: str = "sleep") -> dict:
     """The adapter in real time for ``duration`` s; returns its timing statistics.
 
     CAN: each cycle waits for the amplifier's next burst (at most two periods, then the
@@ -319,9 +321,17 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     "receive": as the host library's blocking read (``ReadAllBoards``), up to its receive
     timeout, :data:`~.adapter.FEEDBACK_TIMEOUT_S` after the request: a late answer is
     used and makes the cycle late (an overrun, whose missed deadlines are skipped).
+
+    ``idle`` "sleep": the process sleeps until the next deadline and blocks in the receive.
+    "spin": it polls the clock and the socket without sleeping. It then wakes on time
+    and keeps its caches warm, which shortens every share of the period (docs/
+    deployment_timing.md), but it takes a whole CPU: give it one of its own.
     """
     if response_wait not in RESPONSE_WAITS:
         raise ValueError(f"response_wait must be one of {RESPONSE_WAITS}, got {response_wait!r}")
+    if idle not in IDLE_MODES:
+        raise ValueError(f"idle must be one of {IDLE_MODES}, got {idle!r}")
+    spin = idle == "spin"
     wait = ((1.0 - UDP_CONTROL_SHARE) * period if response_wait == "period"
             else FEEDBACK_TIMEOUT_S)
     heap = RealtimeHeap().__enter__()
@@ -337,12 +347,12 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     try:
         while time.monotonic() < end:
             if schedule is not None:
-                deadline = schedule.wait()
+                deadline = schedule.wait(idle=_spin if spin else None)
                 adapter.open_cycle()
                 start = deadline if response_wait == "period" else time.monotonic()
-                adapter.poll(timeout=max(0.0, start + wait - time.monotonic()))
+                _receive(adapter, start + wait, spin)
             else:
-                adapter.poll(timeout=2.0 * period)
+                _receive(adapter, time.monotonic() + 2.0 * period, spin)
             began = time.monotonic()
             starts.append(began)
             cycle = adapter.control()
@@ -361,6 +371,22 @@ def drive_adapter(adapter: ControllerAdapter, period: float, duration: float,
     if schedule is not None:
         stats["schedule"] = schedule.stats()
     return stats
+
+
+def _spin(remaining_s: float) -> None:
+    """Periodic.wait's idle that does not sleep: it reads the clock again at once."""
+
+
+def _receive(adapter: ControllerAdapter, until: float, spin: bool) -> bool:
+    """The adapter's poll until a sample is in or the monotonic time ``until``: blocking
+    in the receive, or (``spin``) polling the socket without a system call that sleeps."""
+    if not spin:
+        return adapter.poll(timeout=max(0.0, until - time.monotonic()))
+    poll, clock = adapter.poll, time.monotonic
+    while not poll(0.0):
+        if clock() >= until:
+            return False
+    return True
 
 
 def run_realtime(amplifier: EmulatedAmplifier, adapter: ControllerAdapter, duration: float,

@@ -107,6 +107,7 @@ def test_bad_input_gives_one_line_errors(capsys, argv, message, exit_code):
     (["adapter", "--cpu", "-1"], "expected CPU numbers >= 0"),
     (["adapter", "--timer-slack-ns", "0"], "timer slack must be 1..1000000000"),
     (["adapter", "--timer-slack-ns", "5us"], "not a number of nanoseconds"),
+    (["adapter", "--idle", "busy"], "invalid choice: 'busy'"),
 ])
 def test_bad_values_are_argparse_errors(capsys, argv, message):
     with pytest.raises(SystemExit) as done:
@@ -160,7 +161,8 @@ def test_set_timer_slack_sets_the_process_timer_slack(timer_slack):
     assert timer_slack() == 50_000
 
 
-def test_amp_and_adapter_in_two_processes_over_udp(capsys, timer_slack):
+@pytest.mark.parametrize("idle", ["sleep", "spin"])
+def test_amp_and_adapter_in_two_processes_over_udp(capsys, timer_slack, idle):
     amp_port, host_port = _free_port(), _free_port()
     set_timer_slack(50_000)                      # the kernel's default, as a new process has
     amp = subprocess.Popen(
@@ -175,7 +177,7 @@ def test_amp_and_adapter_in_two_processes_over_udp(capsys, timer_slack):
         time.sleep(0.5)  # the amps are off: without --hold the arm would be falling by now
         code, out, _ = run_cli(capsys, "adapter", "--transport", "udp", "--bind",
                                f"127.0.0.1:{host_port}", "--peer", f"127.0.0.7:{amp_port}",
-                               "--rate", "500", "--duration", "1.0", "--json")
+                               "--rate", "500", "--duration", "1.0", "--json", "--idle", idle)
         rest, _ = amp.communicate(timeout=30)
     finally:
         amp.kill()

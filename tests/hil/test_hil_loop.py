@@ -328,10 +328,12 @@ def test_realtime_mode_runs(transport):
     assert run.summary()["mode"] == "realtime"
 
 
-def test_drive_adapter_waits_for_answers_as_asked():
+@pytest.mark.parametrize("idle", ["sleep", "spin"])
+def test_drive_adapter_waits_for_answers_as_asked(idle, monkeypatch):
     """``response_wait``: "period" gives up on an answer within the period, "receive"
-    blocks up to the 20 ms receive timeout as the library's read does; either way no
-    answer for 20 ms disables (feedback lost). A bad choice is a ValueError."""
+    waits up to the 20 ms receive timeout as the library's read does; either way no
+    answer for 20 ms disables (feedback lost), sleeping or spinning. A bad choice is a
+    ValueError."""
     import socket
 
     from fgds_fmu.hil.adapter import AdapterState
@@ -340,6 +342,12 @@ def test_drive_adapter_waits_for_answers_as_asked():
     silent = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # a board that never answers
     silent.bind(("127.0.0.1", 0))
     cycles = {}
+    if idle == "spin":
+        import select
+
+        def blocking_wait(*args):
+            raise AssertionError("a spinning adapter waited in select()")
+        monkeypatch.setattr(select, "select", blocking_wait)
     try:
         for wait in ("period", "receive"):
             transport = UdpTransport(silent.getsockname())
@@ -348,7 +356,9 @@ def test_drive_adapter_waits_for_answers_as_asked():
             try:
                 with pytest.raises(ValueError, match="response_wait must be one of"):
                     drive_adapter(adapter, 1e-3, 0.01, response_wait="forever")
-                stats = drive_adapter(adapter, 1e-3, 0.1, response_wait=wait)
+                with pytest.raises(ValueError, match="idle must be one of"):
+                    drive_adapter(adapter, 1e-3, 0.01, idle="yield")
+                stats = drive_adapter(adapter, 1e-3, 0.1, response_wait=wait, idle=idle)
             finally:
                 transport.close()
             assert adapter.state is AdapterState.DISABLED
