@@ -7,6 +7,7 @@ in another, side by side with the real dVRK host library doing the same exchange
                                                     [--rounds K] [--baseline DIR]
                                                     [--library-work-us LIST]
                                                     [--host-timer-slack-ns NS]
+                                                    [--host-idle sleep|spin]
 
 Both runs use a fresh ``fgds amp --transport udp`` (boards 6 and 7, the native plant) in a
 network namespace holding only loopback (the script re-runs itself under ``unshare -n``;
@@ -39,7 +40,11 @@ adapter's controller step, conversions and supervision take from it.
 library's loop under ``chrt -f N`` / ``taskset -c LIST`` -- under the same scheduling, as a
 dVRK host runs its IO thread; ``--host-timer-slack-ns`` (default 1, fgds adapter's own
 default) sets both hosts' Linux timer slack (``--timer-slack-ns`` / ``amp1394_loop -s``);
-50000 is the kernel's default, by which every sleep may end 50 us late. The adapter waits for each answer as the library's
+50000 is the kernel's default, by which every sleep may end 50 us late.
+``--host-idle spin`` makes both hosts wait for the next deadline by polling the clock
+(``fgds adapter --idle spin``, which also polls its socket for the answer; ``amp1394_loop
+-S``, whose receive still blocks in the library's select); each then takes a whole CPU.
+The adapter waits for each answer as the library's
 ``ReadAllBoards`` does (``--response-wait receive``, up to the 20 ms receive timeout);
 ``--response-wait period`` measures its default instead (answers after 3/4 of the period
 are missed).
@@ -77,13 +82,14 @@ def _amp(seconds: float, rt_priority: int | None) -> subprocess.Popen:
 
 def run_adapter(rate: float, seconds: float, rt_priority: int | None,
                 host_priority: int | None = None, host_cpu: str | None = None,
-                slack_ns: int | None = None, response_wait: str = "receive",
-                tree: Path | None = None) -> dict:
+                slack_ns: int | None = None, idle: str = "sleep",
+                response_wait: str = "receive", tree: Path | None = None) -> dict:
     """One run of ``fgds adapter``: this tree's, or with ``tree`` the package there."""
     amp = _amp(seconds + 5, rt_priority)
     scheduling = ((["--rt-priority", str(host_priority)] if host_priority else [])
                   + (["--cpu", host_cpu] if host_cpu else [])
-                  + (["--timer-slack-ns", str(slack_ns)] if slack_ns else []))
+                  + (["--timer-slack-ns", str(slack_ns)] if slack_ns else [])
+                  + (["--idle", idle] if idle != "sleep" else []))
     env = dict(os.environ, PYTHONPATH=str(tree)) if tree is not None else None
     try:
         out = subprocess.run(FGDS + ["adapter", "--transport", "udp", "--ip", "127.0.0.1",
@@ -122,7 +128,8 @@ def run_adapter(rate: float, seconds: float, rt_priority: int | None,
 
 def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None,
                 host_priority: int | None = None, host_cpu: str | None = None,
-                slack_ns: int | None = None, work_us: float = 0.0) -> dict:
+                slack_ns: int | None = None, idle: str = "sleep",
+                work_us: float = 0.0) -> dict:
     amp = _amp(seconds + 10, rt_priority)
     scheduling = ((["chrt", "-f", str(host_priority)] if host_priority else [])
                   + (["taskset", "-c", host_cpu] if host_cpu else []))
@@ -130,7 +137,8 @@ def run_library(loop: str, rate: float, seconds: float, rt_priority: int | None,
         # Board 6 alone: the same exchange as the adapter (one read, one write a cycle).
         out = subprocess.run([*scheduling, loop, "-pudp:127.0.0.1", "-b6", f"-r{rate:g}",
                               f"-t{seconds:g}", f"-w{work_us:g}",
-                              *([f"-s{slack_ns}"] if slack_ns else [])],
+                              *([f"-s{slack_ns}"] if slack_ns else []),
+                              *(["-S"] if idle == "spin" else [])],
                              capture_output=True, text=True, timeout=seconds + 60)
     finally:
         amp.kill()
@@ -175,6 +183,9 @@ def main(argv=None) -> int:
     p.add_argument("--host-timer-slack-ns", type=int, default=1,
                    help="both hosts' Linux timer slack (default 1, fgds adapter's default; "
                         "50000 is the kernel's)")
+    p.add_argument("--host-idle", choices=("sleep", "spin"), default="sleep",
+                   help="how both hosts wait for the next period (default sleep; spin: "
+                        "fgds adapter --idle spin and amp1394_loop -S)")
     p.add_argument("--inside", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if not (args.rate > 0 and args.seconds > 0):
@@ -214,7 +225,7 @@ def main(argv=None) -> int:
                    str(Path(__file__).resolve()), "--inside", *(argv if argv is not None
                                                                    else sys.argv[1:])]
         return subprocess.call(command)
-    host = (args.host_rt_priority, args.host_cpu, args.host_timer_slack_ns)
+    host = (args.host_rt_priority, args.host_cpu, args.host_timer_slack_ns, args.host_idle)
     baseline = args.baseline.resolve() if args.baseline is not None else None
     rows = []
     for _ in range(args.rounds):
@@ -222,7 +233,8 @@ def main(argv=None) -> int:
                                 args.response_wait))
         if baseline is not None:
             rows.append(run_adapter(args.rate, args.seconds, args.rt_priority,
-                                    *host[:2], None, args.response_wait, tree=baseline))
+                                    *host[:2], None, "sleep", args.response_wait,
+                                    tree=baseline))
         if args.amp1394_loop:
             for work in works:
                 rows.append(run_library(args.amp1394_loop, args.rate, args.seconds,
@@ -231,7 +243,7 @@ def main(argv=None) -> int:
           f"{'SCHED_FIFO ' + str(args.rt_priority) if args.rt_priority else 'SCHED_OTHER'}, "
           f"hosts {'SCHED_FIFO ' + str(args.host_rt_priority) if args.host_rt_priority else 'SCHED_OTHER'}"
           f"{' on CPU ' + args.host_cpu if args.host_cpu else ''}, timer slack "
-          f"{args.host_timer_slack_ns} ns; adapter --response-wait "
+          f"{args.host_timer_slack_ns} ns, idle {args.host_idle}; adapter --response-wait "
           f"{args.response_wait}")
     print(f"{'side':<18} {'cycles':>7} {'overruns':>9} {'wake p50':>9} {'control p50/p99':>16} "
           f"{'exchange p50':>13} {'p99':>8} {'missed':>7} {'losses':>7}  end")

@@ -4,7 +4,10 @@
 // tools/bench_deployment.py; tools/dvrk_host_check.sh shows how it is compiled against a
 // library the user built. No library code is here.
 //
-//   amp1394_loop -pudp:127.0.0.1 [-b6,7] [-r1500] [-t60] [-Psrw|srbw|bqrw] [-wUS] [-sNS]
+//   amp1394_loop -pudp:127.0.0.1 [-b6,7] [-r1500] [-t60] [-Psrw|srbw|bqrw] [-wUS] [-sNS] [-S]
+//
+// -S: wait for the next deadline by polling the clock instead of sleeping, as fgds adapter
+// --idle spin does (the library's own receive still blocks in select()).
 //
 // -sNS: the process's Linux timer slack (prctl PR_SET_TIMERSLACK), as fgds adapter
 // --timer-slack-ns sets its own; without it the kernel's default (50 us) applies.
@@ -49,6 +52,7 @@ int main(int argc, char **argv) {
     std::vector<int> ids = {6, 7};
     double rate = 1500.0, seconds = 60.0, work_us = 0.0;
     long slack_ns = 0;
+    bool spin = false;
     for (int i = 1; i < argc; i++) {
         if (strncmp(argv[i], "-p", 2) == 0) portDescription = argv[i] + 2;
         else if (strncmp(argv[i], "-r", 2) == 0) rate = atof(argv[i] + 2);
@@ -56,13 +60,14 @@ int main(int argc, char **argv) {
         else if (strncmp(argv[i], "-P", 2) == 0) protocol = argv[i] + 2;
         else if (strncmp(argv[i], "-w", 2) == 0) work_us = atof(argv[i] + 2);
         else if (strncmp(argv[i], "-s", 2) == 0) slack_ns = atol(argv[i] + 2);
+        else if (strcmp(argv[i], "-S") == 0) spin = true;
         else if (strncmp(argv[i], "-b", 2) == 0) {
             ids.clear();
             std::stringstream list(argv[i] + 2);
             std::string item;
             while (std::getline(list, item, ',')) ids.push_back(atoi(item.c_str()));
         } else {
-            std::cerr << "usage: amp1394_loop [-pPORT] [-bIDS] [-rHZ] [-tSECONDS] [-Psrw|srbw|bqrw] [-wUS] [-sNS]" << std::endl;
+            std::cerr << "usage: amp1394_loop [-pPORT] [-bIDS] [-rHZ] [-tSECONDS] [-Psrw|srbw|bqrw] [-wUS] [-sNS] [-S]" << std::endl;
             return 2;
         }
     }
@@ -140,13 +145,17 @@ int main(int argc, char **argv) {
             overruns++;
             while (next < end) next += period;   // skip missed deadlines, as the adapter does
         }
-        std::this_thread::sleep_until(next);
+        if (spin)
+            while (Clock::now() < next) {}
+        else
+            std::this_thread::sleep_until(next);
         deadline = next;
         next += period;
     }
     AmpIO::WritePowerEnableAll(port, false);
     std::cout << "{\"library\": \"Amp1394\", \"protocol\": \"" << protocol << "\", \"rate_hz\": " << rate
               << ", \"work_us\": " << work_us << ", \"timer_slack_ns\": " << prctl(PR_GET_TIMERSLACK)
+              << ", \"idle\": \"" << (spin ? "spin" : "sleep") << "\""
               << ", \"cycles\": " << exchange_us.size() << ", \"overruns\": " << overruns
               << ", \"overrun_percent\": " << 100.0 * overruns / std::max<size_t>(exchange_us.size(), 1)
               << ", \"read_failures\": " << read_failures << ", \"write_failures\": " << write_failures
