@@ -2,6 +2,7 @@
 the same host asked again is answered once, the latest (EmulatedAmplifier.poll)."""
 from __future__ import annotations
 
+import select
 import socket
 import time
 
@@ -135,7 +136,12 @@ def test_the_udp_side_stamps_datagrams_with_their_arrival():
         b6, b7 = transport.addresses[6], transport.addresses[7]
         host.sendto(rt_read(7, 1), b7)
         host.sendto(rt_read(6, 2), b6)
-        got, deadline = [], time.monotonic() + 2.0
+        # Both queued before the first read (loopback may deliver the second one later on
+        # a busy machine; then the read order would be the arrival order, not the test).
+        board_sockets, deadline = list(transport._by_node.values()), time.monotonic() + 2.0
+        while len(select.select(board_sockets, [], [], 0.1)[0]) < 2:
+            assert time.monotonic() < deadline, "the two datagrams did not both arrive"
+        got = []
         while len(got) < 2 and time.monotonic() < deadline:
             d = transport.recv(0.1)
             if d is not None:
