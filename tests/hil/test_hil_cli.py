@@ -224,3 +224,15 @@ def test_the_adapter_text_summary_says_how_the_periods_were_spent():
     # CAN: the amplifier keeps the schedule; no exchange is timed by the adapter
     assert _adapter_timing_line({"control": control, "latency": None}) == \
         "timing: control p50 85 us p99 171 us"
+
+
+def test_the_adapter_wait_choices_are_the_loops():
+    """The CLI names its choices without importing the loop (numpy) for --help; they must
+    be the loop's own."""
+    from fgds_fmu.hil.loop import IDLE_MODES, RESPONSE_WAITS
+
+    parser = argparse.ArgumentParser(prog="fgds")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    adapter = parser._subparsers._group_actions[0].choices["adapter"]
+    choices = {a.dest: tuple(a.choices) for a in adapter._actions if a.choices}
+    assert choices["idle"] == IDLE_MODES and choices["response_wait"] == RESPONSE_WAITS
