@@ -163,7 +163,8 @@ class _Channel:
     adc_off: int | None = None
     idle_key: tuple | None = None
     idle_reading: ChannelReading | None = None
-    #: the actuator's encoder and pot lines, as reading() uses them (_conversions)
+    #: the actuator's encoder and pot lines, as reading() uses them (_conversions; None
+    #: without an actuator)
     conversions: tuple[float, float, float, float, float, float] | None = None
 
 
@@ -281,7 +282,8 @@ class EmulatedAmplifier:
             for ch in CHANNELS:
                 joint, actuator = placed.get((board_id, ch), (None, None))
                 zero = round(actuator.current_to_bits.offset) if actuator else _NOMINAL_ZERO_BITS
-                chans[ch] = _Channel(actuator, joint, zero, setpoint=zero)
+                chans[ch] = _Channel(actuator, joint, zero, setpoint=zero,
+                                     conversions=_conversions(actuator) if actuator else None)
             self._boards[board_id] = _Board(board_id, chans, self.io.watchdog_ticks)
         self._primary = self._boards[self.io.board_id]
         self._channels = self._primary.channels
@@ -772,10 +774,8 @@ class EmulatedAmplifier:
                 channels[ch] = idle
                 continue
             q, qd = q_all[c.joint], qd_all[c.joint]
-            conv = c.conversions
-            if conv is None:
-                conv = c.conversions = _conversions(act)
-            enc_offset, enc_scale, pot_offset, pot_scale, volt_offset, volt_scale = conv
+            assert c.conversions is not None  # set with the channel's actuator
+            enc_offset, enc_scale, pot_offset, pot_scale, volt_offset, volt_scale = c.conversions
             # The IO configuration's encoder line, kept unrounded for the edge timing
             # (ActuatorIo.bits_to_position.invert, term for term).
             exact = (q - enc_offset) / enc_scale + c.encoder_offset
