@@ -99,7 +99,11 @@ def _metrics(spec: RunSpec) -> list[float]:
         return native_metrics(spec.controller, plant, _trajectory_settings(traj), q0.tolist(), qd0.tolist(),
                               spec.duration, spec.period,
                               law_fmu_parameters(spec.params) if spec.params is not None else None)
-    result = _simulate(spec)
+    return result_metrics(_simulate(spec))
+
+
+def result_metrics(result) -> list[float]:
+    """The values of :data:`METRIC_FIELDS` of a closed loop's SimResult."""
     tip, joint, effort = result.rms_tip_error(), result.rms_joint_error(), result.peak_effort()
     names = result.data.dtype.names
     margin = float(np.min(result.data["zeta"])) if "zeta" in names else math.nan

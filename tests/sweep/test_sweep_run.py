@@ -83,9 +83,7 @@ def test_native_backend_metrics_are_those_of_simulate_fmus_result(controller):
     pytest.importorskip("fgds_fmu.cosim.closed_loop")
     for index in (0, 2):  # the second run of a law reuses the system with other values
         s = spec(controller, "native", index)
-        result = run_mod._simulate(s)
-        zeta = float(np.min(result.data["zeta"])) if "zeta" in result.data.dtype.names else math.nan
-        expected = [*result.rms_tip_error(), *result.rms_joint_error(), *result.peak_effort(), zeta]
+        expected = run_mod.result_metrics(run_mod._simulate(s))
         got = run_mod._metrics(s)
-        assert got[:9] == [float(x) for x in expected[:9]]
+        assert got[:9] == expected[:9]
         assert got[9] == expected[9] if controller == "fgds" else math.isnan(got[9])
